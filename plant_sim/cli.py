@@ -1,0 +1,135 @@
+"""plant-sim: the truck plant simulator's command line (a thin shell over the library)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from plant_sim.cycles import CycleError
+from plant_sim.params import ParameterError
+from plant_sim.scenario import ScenarioError, from_cycle, load_scenario
+from plant_sim.signals import TRUE_SIGNALS
+
+USER_ERRORS = (ScenarioError, CycleError, ParameterError, OSError)
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"expected a duration > 0 s, got {text}")
+    return x
+
+
+def _seed(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return int(text)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="plant-sim",
+        description="Simulate the 40 t parallel-hybrid truck at 80 Hz: driver, energy "
+                    "management, powertrain, faults and noisy sensors.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a scenario file or a drive cycle",
+                         description="Run SCENARIO.toml, or --cycle without a file.")
+    run.add_argument("scenario", nargs="?", type=Path, help="scenario file (TOML)")
+    run.add_argument("--cycle", help="ftp75, eudc or a CSV file (time_s,speed_kmh[,slope_percent])")
+    run.add_argument("--seed", type=_seed, help="noise seed (overrides the scenario's)")
+    run.add_argument("--duration", type=_positive, metavar="S",
+                     help="stop after S simulated seconds (default: the whole cycle)")
+    run.add_argument("--out", type=Path, metavar="RUN.csv", help="every tick, every signal")
+    run.add_argument("--summary", type=Path, metavar="SUMMARY.json", help="run summary")
+    run.add_argument("--plot", type=Path, metavar="RUN.png", help="figure of the run")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or summary text")
+    sub.add_parser("signals", help="list the signals of a tick with their units")
+    return parser
+
+
+def _scenario(args, parser):
+    if (args.scenario is None) == (args.cycle is None):
+        parser.error("run: give either SCENARIO.toml or --cycle, not both or neither")
+    if args.scenario is not None:
+        sc = load_scenario(args.scenario)
+        if args.duration is not None:
+            if args.duration > sc.cycle.duration_s:
+                raise ScenarioError(f"--duration: {args.duration} s is longer than the cycle "
+                                    f"({sc.cycle.duration_s} s)")
+            late = [f.name for f in sc.faults if f.start_s >= args.duration]
+            if late:
+                raise ScenarioError(f"--duration: {args.duration} s ends before fault {late[0]}")
+            sc.duration_s = args.duration
+        if args.seed is not None:
+            sc.seed = args.seed
+        return sc
+    return from_cycle(args.cycle, seed=args.seed or 0, duration_s=args.duration)
+
+
+def _run(args, parser) -> int:
+    from plant_sim.progress import ProgressBar
+    from plant_sim.simulator import Simulator
+    from plant_sim.summary import summarize
+
+    sc = _scenario(args, parser)
+    for target in (args.out, args.summary, args.plot):
+        if target is not None and not target.parent.exists():
+            raise ScenarioError(f"{target}: folder {target.parent} does not exist")
+    sim = Simulator(sc)
+    bar = ProgressBar(f"{sc.name}") if not args.quiet else None
+    result = sim.run(progress=bar)
+    summary = summarize(result, sim.vehicle.engine.rho_fuel)
+    if args.out:
+        from plant_sim.output import write_csv
+        write_csv(result, args.out)
+    if args.summary:
+        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
+    if args.plot:
+        from plant_sim.plot import plot_run
+        plot_run(result, args.plot)
+    if not args.quiet:
+        _print_summary(summary)
+    return 0
+
+
+def _print_summary(s: dict) -> None:
+    e = s["energy_MJ"]
+    print(f"{s['scenario']} ({s['cycle']}, seed {s['seed']}): {s['sim_time_s']:.1f} s, "
+          f"{s['distance_km']:.2f} km")
+    print(f"  fuel            {s['fuel_l_per_100km']:.1f} l/100 km ({s['fuel_kg']:.2f} kg)")
+    print(f"  speed error     RMS {s['rms_speed_error_kmh']:.2f} km/h, "
+          f"max {s['max_speed_error_kmh']:.2f} km/h (full pedal {s['full_pedal_fraction']:.1%} of ticks)")
+    print(f"  SoC             final {s['final_soc']:.3f}, min {s['min_soc']:.3f}, "
+          f"max {s['max_soc']:.3f}")
+    print(f"  energy balance  in {e['in']:.1f} MJ, out {e['out']:.1f} MJ, "
+          f"error {e['relative_error']:+.3%}")
+    print(f"  speed           {s['wall_time_s']:.1f} s wall, {s['realtime_factor']:.0f}x real time")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "signals":
+            from plant_sim.sensors import load_sensor_specs
+            for name, unit, what in TRUE_SIGNALS:
+                print(f"{name:18} {unit:8} {what}")
+            for name, spec in load_sensor_specs()[1].items():
+                print(f"{name + '_sens':18} {spec.unit:8} measured {spec.signal} (sensor {name})")
+            return 0
+        return _run(args, parser)
+    except USER_ERRORS as exc:
+        print(f"plant-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("plant-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""Drive cycles: FTP75, EUDC and user CSV files, as reference speed and slope over time."""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from plant_sim.params import DATA
+
+BUILTIN = ("ftp75", "eudc")
+UDDS_DURATION_S = 1369.0   # NOTES.md: UDDS is 1369 s of driving
+FTP75_REPEAT_S = 505.0     # NOTES.md: FTP75 repeats the first 505 s
+
+
+class CycleError(ValueError):
+    """A cycle name or file is malformed; the message says where and what."""
+
+
+@dataclass(frozen=True)
+class Cycle:
+    name: str
+    time_s: np.ndarray
+    speed_mps: np.ndarray
+    slope_rad: np.ndarray
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.time_s[-1])
+
+    @property
+    def distance_km(self) -> float:
+        return float(np.trapezoid(self.speed_mps, self.time_s)) / 1000.0
+
+    def sample(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Reference speed [m/s] and slope [rad] at the times ``t_s``, linearly interpolated."""
+        return (np.interp(t_s, self.time_s, self.speed_mps),
+                np.interp(t_s, self.time_s, self.slope_rad))
+
+
+def load_cycle(spec: str, base_dir: Path | None = None) -> Cycle:
+    """``ftp75``, ``eudc``, or the path of a CSV file (relative to ``base_dir``)."""
+    if spec.lower() == "ftp75":
+        return ftp75()
+    if spec.lower() == "eudc":
+        return eudc()
+    path = Path(spec)
+    if base_dir is not None and not path.is_absolute():
+        path = base_dir / path
+    if path.suffix.lower() != ".csv":
+        raise CycleError(f"unknown cycle {spec!r}: expected one of {', '.join(BUILTIN)} "
+                         "or a .csv file with columns time_s, speed_kmh[, slope_percent|slope_rad]")
+    return read_csv_cycle(path)
+
+
+def _udds() -> tuple[np.ndarray, np.ndarray]:
+    with (DATA / "cycles" / "udds.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    return (np.array([float(r["cycSecs"]) for r in rows]),
+            np.array([float(r["cycMps"]) for r in rows]))
+
+
+def ftp75() -> Cycle:
+    t, v = _udds()
+    keep = t <= UDDS_DURATION_S
+    t, v = t[keep], v[keep]
+    rep = (t > 0) & (t <= FTP75_REPEAT_S)
+    time = np.concatenate([t, UDDS_DURATION_S + t[rep]])
+    speed = np.concatenate([v, v[rep]])
+    return Cycle("ftp75", time, speed, np.zeros_like(time))
+
+
+def eudc() -> Cycle:
+    modes = tomllib.loads((DATA / "cycles" / "eudc.toml").read_text())["modes"]
+    time, speed = [0.0], [0.0]
+    for mode in modes:
+        time.append(time[-1] + float(mode["duration_s"]))
+        speed.append(float(mode["end_speed_kmh"]) / 3.6)
+    t = np.array(time)
+    return Cycle("eudc", t, np.array(speed), np.zeros_like(t))
+
+
+def read_csv_cycle(path: Path) -> Cycle:
+    if not path.is_file():
+        raise CycleError(f"{path}: no such cycle file")
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            raise CycleError(f"{path}: empty file; expected a header time_s,speed_kmh")
+        cols = [h.strip() for h in header]
+        for need in ("time_s", "speed_kmh"):
+            if need not in cols:
+                raise CycleError(f"{path}:1: missing column {need!r} (header: {','.join(cols)})")
+        slope_col = next((c for c in ("slope_percent", "slope_rad") if c in cols), None)
+        unknown = set(cols) - {"time_s", "speed_kmh", "slope_percent", "slope_rad"}
+        if unknown:
+            raise CycleError(f"{path}:1: unknown column(s) {', '.join(sorted(unknown))}; "
+                             "expected time_s, speed_kmh and optionally slope_percent or slope_rad")
+        t, v, a = [], [], []
+        for lineno, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) != len(cols):
+                raise CycleError(f"{path}:{lineno}: expected {len(cols)} fields, got {len(row)}")
+            rec = dict(zip(cols, row))
+            try:
+                ti, vi = float(rec["time_s"]), float(rec["speed_kmh"])
+                ai = float(rec[slope_col]) if slope_col else 0.0
+            except ValueError:
+                raise CycleError(f"{path}:{lineno}: not a number in {row!r}") from None
+            if not all(map(math.isfinite, (ti, vi, ai))):
+                raise CycleError(f"{path}:{lineno}: values must be finite, got {row!r}")
+            if vi < 0:
+                raise CycleError(f"{path}:{lineno}: speed_kmh must be >= 0, got {vi}")
+            if t and ti <= t[-1]:
+                raise CycleError(f"{path}:{lineno}: time_s must increase, got {ti} after {t[-1]}")
+            t.append(ti)
+            v.append(vi / 3.6)
+            a.append(math.atan(ai / 100.0) if slope_col == "slope_percent" else ai)
+    if len(t) < 2:
+        raise CycleError(f"{path}: needs at least two rows of data")
+    if t[0] != 0.0:
+        raise CycleError(f"{path}:2: time_s must start at 0, got {t[0]}")
+    return Cycle(path.stem, np.array(t), np.array(v), np.array(a))

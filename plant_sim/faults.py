@@ -1,0 +1,38 @@
+"""Faults of spec 4.2 and the sensor offsets, each switched on at its start time and
+kept to the end. A fault acts on the plant's parameter or sensor, never on the
+controllers' calibration."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# name: (what the magnitude is, the plant parameter it sets)
+PARAMETER_FAULTS = {
+    "f_em_ki": "factor on the EM torque constant k_i",
+    "f_em_R": "factor on the EM resistance R_em",
+    "f_pe": "factor k_pe of the power electronics, U_em = k_pe U_em_control",
+    "f_batt_sc": "fraction of the battery cells left in use (short circuit)",
+}
+
+
+@dataclass(frozen=True)
+class Fault:
+    name: str
+    start_s: float
+    magnitude: float
+
+
+def apply_fault(fault: Fault, vehicle, sensors) -> None:
+    """Switch ``fault`` on in the vehicle (parameter faults) or the sensors (offsets)."""
+    em, bat = vehicle.em, vehicle.buffer
+    if fault.name == "f_em_ki":
+        em.k_i *= fault.magnitude
+    elif fault.name == "f_em_R":
+        em.R_em *= fault.magnitude
+    elif fault.name == "f_pe":
+        em.k_pe *= fault.magnitude
+    elif fault.name == "f_batt_sc":
+        bat.n_cells = bat.n_physical * fault.magnitude
+    else:
+        sensor = next(s.name for s in sensors.specs.values() if s.fault == fault.name)
+        sensors.offsets[sensor] += fault.magnitude

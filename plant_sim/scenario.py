@@ -1,0 +1,165 @@
+"""Scenario files (TOML): what is driven, which faults happen when, and with what noise.
+
+A scenario is checked whole before anything runs; a bad one raises ScenarioError with
+one message naming the file, the key path and what is expected.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from plant_sim.cycles import BUILTIN, Cycle, CycleError, load_cycle
+from plant_sim.faults import PARAMETER_FAULTS, Fault
+from plant_sim.params import ParameterError, apply_overrides, load_parameter_file, values
+from plant_sim.sensors import load_sensor_specs
+
+TOP_KEYS = {"name", "description", "cycle", "duration_s", "seed", "noise", "faults", "vehicle"}
+NOISE_KEYS = {"additive_power", "proportional_power"}
+FAULT_KEYS = {"name", "start_s", "magnitude"}
+
+
+class ScenarioError(ValueError):
+    """A scenario is malformed; the message says where and what."""
+
+
+@dataclass
+class Scenario:
+    name: str
+    cycle: Cycle
+    duration_s: float
+    seed: int
+    noise: dict[str, dict[str, float]] = field(default_factory=dict)
+    faults: list[Fault] = field(default_factory=list)
+    vehicle: dict[str, dict[str, Any]] = field(default_factory=dict)   # overrides
+    path: Path | None = None
+
+    def parameters(self) -> dict[str, dict[str, Any]]:
+        """Truck parameters (values only) with this scenario's overrides applied."""
+        where = f"{self.path or 'scenario'}: vehicle"
+        return values(apply_overrides(load_parameter_file(), self.vehicle, where))
+
+
+def _number(where: str, x: Any, lo: float = -math.inf, hi: float = math.inf,
+            lo_open: bool = False) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise ScenarioError(f"{where}: expected a number, got {x!r}")
+    if x < lo or x > hi or (lo_open and x == lo):
+        bound = f"> {lo}" if lo_open else f">= {lo}"
+        rng = f"{bound} and <= {hi}" if hi < math.inf else bound
+        raise ScenarioError(f"{where}: expected a number {rng}, got {x!r}")
+    return float(x)
+
+
+def _unknown(where: str, table: dict, allowed: set[str]) -> None:
+    extra = sorted(set(table) - allowed)
+    if extra:
+        raise ScenarioError(f"{where}{extra[0]}: unknown key; expected one of "
+                            f"{', '.join(sorted(allowed))}")
+
+
+def fault_names() -> list[str]:
+    _, specs = load_sensor_specs()
+    return list(PARAMETER_FAULTS) + [s.fault for s in specs.values()]
+
+
+def build(where: str, raw: dict[str, Any], base_dir: Path | None = None,
+          path: Path | None = None) -> Scenario:
+    """Check a parsed scenario table and build the Scenario; ``where`` prefixes errors."""
+    _unknown(f"{where}: ", raw, TOP_KEYS)
+    if "cycle" not in raw:
+        raise ScenarioError(f"{where}: cycle: missing; expected {', '.join(BUILTIN)} or a .csv path")
+    if not isinstance(raw["cycle"], str):
+        raise ScenarioError(f"{where}: cycle: expected a string, got {raw['cycle']!r}")
+    try:
+        cycle = load_cycle(raw["cycle"], base_dir)
+    except CycleError as exc:
+        raise ScenarioError(f"{where}: cycle: {exc}") from None
+    duration = _number(f"{where}: duration_s", raw.get("duration_s", cycle.duration_s),
+                       0.0, cycle.duration_s, lo_open=True)
+    seed = raw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"{where}: seed: expected a whole number >= 0, got {seed!r}")
+    for key in ("name", "description"):
+        if key in raw and not isinstance(raw[key], str):
+            raise ScenarioError(f"{where}: {key}: expected a string, got {raw[key]!r}")
+
+    _, specs = load_sensor_specs()
+    noise: dict[str, dict[str, float]] = {}
+    raw_noise = raw.get("noise", {})
+    if not isinstance(raw_noise, dict):
+        raise ScenarioError(f"{where}: noise: expected a table of sensors")
+    for sensor, entry in raw_noise.items():
+        w = f"{where}: noise.{sensor}"
+        if sensor not in specs:
+            raise ScenarioError(f"{w}: unknown sensor; expected one of {', '.join(specs)}")
+        if not isinstance(entry, dict):
+            raise ScenarioError(f"{w}: expected a table with additive_power, proportional_power")
+        _unknown(f"{w}.", entry, NOISE_KEYS)
+        noise[sensor] = {k: _number(f"{w}.{k}", v, 0.0, 1e6) for k, v in entry.items()}
+
+    faults: list[Fault] = []
+    raw_faults = raw.get("faults", [])
+    if not isinstance(raw_faults, list):
+        raise ScenarioError(f"{where}: faults: expected an array of tables [[faults]]")
+    known = fault_names()
+    for i, entry in enumerate(raw_faults):
+        w = f"{where}: faults[{i}]"
+        if not isinstance(entry, dict):
+            raise ScenarioError(f"{w}: expected a table with name, start_s, magnitude")
+        _unknown(f"{w}.", entry, FAULT_KEYS)
+        for key in sorted(FAULT_KEYS - set(entry)):
+            raise ScenarioError(f"{w}.{key}: missing")
+        name = entry["name"]
+        if name not in known:
+            raise ScenarioError(f"{w}.name: unknown fault {name!r}; expected one of {', '.join(known)}")
+        if any(f.name == name for f in faults):
+            raise ScenarioError(f"{w}.name: fault {name!r} is given twice")
+        start = _number(f"{w}.start_s", entry["start_s"], 0.0)
+        if start >= duration:
+            raise ScenarioError(f"{w}.start_s: {start} s is not before the end of the run "
+                                f"({duration} s)")
+        if name == "f_batt_sc":
+            mag = _number(f"{w}.magnitude", entry["magnitude"], 0.0, 1.0, lo_open=True)
+        elif name in PARAMETER_FAULTS:
+            mag = _number(f"{w}.magnitude", entry["magnitude"], 0.0, 100.0,
+                          lo_open=name != "f_pe")
+        else:
+            mag = _number(f"{w}.magnitude", entry["magnitude"])
+        faults.append(Fault(name, start, mag))
+
+    vehicle = raw.get("vehicle", {})
+    if not isinstance(vehicle, dict):
+        raise ScenarioError(f"{where}: vehicle: expected a table of parameter sections")
+    scen = Scenario(name=raw.get("name", path.stem if path else cycle.name), cycle=cycle,
+                    duration_s=duration, seed=seed, noise=noise, faults=faults,
+                    vehicle=vehicle, path=path)
+    try:
+        scen.parameters()
+    except ParameterError as exc:
+        raise ScenarioError(str(exc)) from None
+    return scen
+
+
+def load_scenario(path: Path | str) -> Scenario:
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: no such scenario file")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file") from None
+    return build(str(path), raw, base_dir=path.parent, path=path)
+
+
+def from_cycle(cycle: str, seed: int = 0, duration_s: float | None = None) -> Scenario:
+    """A fault-free scenario for ``plant-sim run --cycle``."""
+    raw: dict[str, Any] = {"cycle": cycle, "seed": seed}
+    if duration_s is not None:
+        raw["duration_s"] = duration_s
+    return build("--cycle", raw, base_dir=Path.cwd())

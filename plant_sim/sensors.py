@@ -1,0 +1,74 @@
+"""Sensors (spec 4.3, Table 4.1): 80 Hz samples with band-limited white noise.
+
+Each sensor draws its own normal streams, seeded from the run's seed and the
+sensor's name, so a sensor's noise does not depend on which other sensors exist and
+the same seed gives the same samples bit for bit. Noise is drawn in blocks.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant_sim.params import DATA
+
+BLOCK = 4096
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    name: str
+    signal: str
+    unit: str
+    additive_power: float
+    proportional_power: float
+    fault: str
+
+
+def load_sensor_specs() -> tuple[float, dict[str, SensorSpec]]:
+    raw = tomllib.loads((DATA / "sensors.toml").read_text())
+    specs = {name: SensorSpec(name, s["signal"], s["unit"], float(s["additive_power"]),
+                              float(s["proportional_power"]), s["fault"])
+             for name, s in raw["sensor"].items()}
+    return float(raw["sample_rate"]["value"]), specs
+
+
+class _Stream:
+    """A sensor's normal noise, N(0, 1) samples drawn BLOCK at a time."""
+
+    def __init__(self, seed: int, name: str, part: int):
+        key = (zlib.crc32(name.encode()), part)
+        self._rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=key)))
+        self._buf: list[float] = []
+        self._i = 0
+
+    def next(self) -> float:
+        if self._i >= len(self._buf):
+            self._buf = self._rng.standard_normal(BLOCK).tolist()
+            self._i = 0
+        x = self._buf[self._i]
+        self._i += 1
+        return x
+
+
+class SensorSet:
+    def __init__(self, specs: dict[str, SensorSpec], sample_rate: float, seed: int):
+        self.specs = specs
+        self.names = list(specs)
+        # Band-Limited White Noise: sigma = sqrt(power / sample period)  (NOTES.md)
+        self._sig_a = [math.sqrt(s.additive_power * sample_rate) for s in specs.values()]
+        self._sig_p = [math.sqrt(s.proportional_power * sample_rate) for s in specs.values()]
+        self._add = [_Stream(seed, n, 0) for n in self.names]
+        self._prop = [_Stream(seed, n, 1) for n in self.names]
+        self.signals = [s.signal for s in specs.values()]
+        self.offsets = dict.fromkeys(self.names, 0.0)
+
+    def measure(self, i: int, y: float) -> float:
+        """Sensor ``self.names[i]`` measuring true value y: y + y n_p + n_a + offset (4.3)."""
+        n_a = self._sig_a[i] * self._add[i].next()
+        n_p = self._sig_p[i] * self._prop[i].next()
+        return y + y * n_p + n_a + self.offsets[self.names[i]]

@@ -1,0 +1,44 @@
+"""The signals of one simulator tick: name, unit and meaning, in output order.
+
+True plant and controller signals come first, then each sensor's measured value as
+``<sensor>_sens``. Run files (CSV) use these names as their header.
+"""
+
+from __future__ import annotations
+
+TRUE_SIGNALS: list[tuple[str, str, str]] = [
+    ("time_s", "s", "simulation time of the tick"),
+    ("v_ref", "m/s", "reference speed from the cycle"),
+    ("v", "m/s", "vehicle speed"),
+    ("distance", "m", "distance driven"),
+    ("slope", "rad", "road slope"),
+    ("acc", "-", "accelerator pedal 0..1"),
+    ("brake", "-", "brake pedal 0..1"),
+    ("gear", "-", "selected gear, 0 = neutral"),
+    ("clutch", "-", "clutch control, 1 = engaged"),
+    ("clutch_locked", "-", "1 when the clutch does not slip"),
+    ("T_demand", "N m", "torque demand at the mechanical join"),
+    ("T_ice_req", "N m", "filtered ICE torque request"),
+    ("T_em_req", "N m", "filtered EM torque request"),
+    ("T_brake_control", "N m", "filtered friction-brake request at the wheels"),
+    ("ice_controller", "J", "fuel command p_mf V_d per cycle"),
+    ("U_em_control", "V", "EM local controller output (3.4)"),
+    ("U_em", "V", "voltage applied to the EM, k_pe U_em_control"),
+    ("U_filt", "V", "filtered EM voltage (3.5)"),
+    ("T_ice", "N m", "engine torque"),
+    ("T_em", "N m", "EM torque"),
+    ("T_clutch", "N m", "clutch torque"),
+    ("T_brake", "N m", "friction-brake torque at the wheels"),
+    ("w_ice", "rad/s", "engine speed"),
+    ("w_em", "rad/s", "EM speed"),
+    ("w_gb", "rad/s", "gearbox output speed"),
+    ("w_w", "rad/s", "wheel speed"),
+    ("I_em", "A", "EM current"),
+    ("I_batt", "A", "battery current, > 0 discharges"),
+    ("U_batt", "V", "battery terminal voltage"),
+    ("SoC", "-", "battery state of charge"),
+    ("SoC_est", "-", "battery controller's SoC estimate from I_batt_sens"),
+    ("T_batt", "K", "battery temperature"),
+    ("fuel_rate", "kg/s", "fuel mass flow"),
+    ("fuel_used", "kg", "fuel used so far"),
+]
