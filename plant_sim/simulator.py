@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import time
+from array import array
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -111,15 +112,16 @@ class Simulator:
     def run(self, progress: Callable[[int, int], None] | None = None) -> RunResult:
         """Run to the end; ``progress(done_ticks, total_ticks)`` is called now and then."""
         t0 = time.perf_counter()
-        rows = []
+        rows = array("d")            # 8 bytes a value, not a Python float object each
         every = max(1, self.n_ticks // 200)
         while not self.done:
-            rows.append(self.step())
+            rows.extend(self.step())
             if progress and self.k % every == 0:
                 progress(self.k, self.n_ticks)
         if progress:
             progress(self.n_ticks, self.n_ticks)
-        return RunResult(self.scenario, self.names, np.array(rows, dtype=float),
+        data = np.frombuffer(rows, dtype=float).reshape(-1, len(self.names))
+        return RunResult(self.scenario, self.names, data,
                          dict(self.vehicle.energy),
                          (self.kinetic_energy_start, self.vehicle.kinetic_energy()),
                          time.perf_counter() - t0)
