@@ -58,6 +58,7 @@ class ConceptParallelMild2Std:
         self.w_mj = self.engine.w_idle      # input shaft in neutral [rad/s]
         self.w_ice = self.engine.w_idle     # engine side of the clutch [rad/s]
         self.locked = True                  # clutch locked (engine side moves with w_mj)
+        self.slip_sign = 1.0                # slip direction when an overload breaks the lock
         self.U_filt = self.em.k_a * self.engine.w_idle   # (3.5) at the idle back-EMF [V]
         self.soc = self.buffer.SoC_init
         self.T_batt = p["environment"]["T_amb"]
@@ -120,9 +121,10 @@ class ConceptParallelMild2Std:
         self.ice_controller, self.U_em, self.T_brake_control = ice_controller, U_em, T_brake_control
         self.slope, self.rho_air, self.T_amb = slope, rho_air, T_amb
 
-    def _unlock(self) -> None:
+    def _unlock(self, T_carried: float = 0.0) -> None:
         self.w_ice = self._w_mj()
         self.locked = False
+        self.slip_sign = 1.0 if T_carried >= 0.0 else -1.0
 
     def _change_gear(self, gear: int) -> None:
         """Synchroniser: the input shaft takes the new ratio's speed, momentum kept."""
@@ -166,7 +168,8 @@ class ConceptParallelMild2Std:
             if locked:
                 T_c = T_ice
             else:
-                T_c = cl.slip_torque(ctrl, w_ice - w_mj)
+                dw = w_ice - w_mj
+                T_c = cl.slip_torque(ctrl, dw if dw != 0.0 else self.slip_sign)
             T_mj = mj.torque(T_em, T_c)
             T_loss = gb.loss_torque(gear, w_mj)
             T_drag, T_roll, T_slope = ch.resistance(w_w, m, self.slope, self.rho_air)
@@ -214,7 +217,7 @@ class ConceptParallelMild2Std:
             self.m_fuel += h * self.fueltank.d_mass(mdot)
             if locked:
                 if unlock:
-                    self._unlock()
+                    self._unlock(T_c)
             else:
                 self.w_ice = max(0.0, w_ice + h * dw_ice)
                 if ctrl > 0.0:
@@ -224,7 +227,9 @@ class ConceptParallelMild2Std:
                     J_v: float) -> None:
         w_mj = self._w_mj()
         dw = self.w_ice - w_mj
-        if abs(dw) >= self.clutch.slip_speed and (dw > 0.0) == (dw_before > 0.0):
+        crossed = (dw > 0.0) != (dw_before > 0.0) and dw_before != 0.0
+        closing = abs(dw) < self.clutch.slip_speed and abs(dw) < abs(dw_before)
+        if not (crossed or closing):     # an overloaded clutch keeps slipping
             return
         ke0 = self.kinetic_energy()
         J_d = J_m + (J_v / (Gr * Gr) if self.gear else 0.0)    # driveline at the join

@@ -1,10 +1,12 @@
 """engine_scalable1 (spec 2.10.3, 3.6, 3.12.3): Willans model with the ETH friction
 model, the idle controller of 3.6, and an overrun fuel cut-off.
 
-Additions to the spec, both physical and documented in the parameter file: the fuel
-is cut when the request is below ``T_cutoff`` outside the idle band (so the engine
-burns nothing while the EM alone propels and is dragged with its friction), and
-friction fades to zero below ``w_stop`` so a stopped engine does not turn backwards.
+Additions to the spec, documented in the parameter file: outside the idle band the
+fuel is cut when the request is below ``T_cutoff`` (so the engine burns nothing while
+the EM alone propels and is dragged with its friction; inside the band it is always
+fuelled, as the spec's equations); T_idle tapers to zero at w_idle with the gain
+``K_idle``; friction fades to zero below ``w_stop`` so a stopped engine does not turn
+backwards.
 """
 
 from __future__ import annotations
@@ -30,12 +32,13 @@ class EngineScalable1(Engine):
         self._fa = p["k1"] * p["k2"] * p["Pi_max"] * math.sqrt(p["k4"] / self.B)
         self._fb = p["k1"] * p["k3"] * self.S ** 2 * p["Pi_max"] * math.sqrt(p["k4"] / self.B)
         self.w_idle, self.w_idle_band = p["w_idle"], p["w_idle"] + p["w_idle_offset"]
+        self.K_idle = p["K_idle"]
         self.T_cutoff = p["T_cutoff"]
         self.w_stop = p["w_stop"]
         self._fl_w = [n * RPM for n in p["full_load_speed"]]
         self._fl_T = list(p["full_load_torque"])
         self._k_T = self.displacement / (4.0 * math.pi)   # T = p_me V_d / (4 pi)
-        # 3.6: T_idle is the torque that holds 50 rad/s with no load: the losses there
+        # 3.6: T_idle is the torque that runs the engine at 50 rad/s with no load: its losses
         self.T_idle = self.p_me0(self.w_idle) * self._k_T
 
     def p_me0(self, w: float) -> float:
@@ -54,8 +57,11 @@ class EngineScalable1(Engine):
     def local_controller(self, T_ice_req: float, w_ice_sens: float) -> float:
         w = max(w_ice_sens, 0.0)
         T = T_ice_req
-        if w < self.w_idle_band:                       # idle controller (3.6)
-            T = max(T, self.T_idle)
+        if w < self.w_idle_band:
+            # idle controller (3.6): T_ice,req = max{T_ice,req,controller, T_idle}, with T_idle
+            # tapered near w_idle by a proportional term (the spec's suggested improvement)
+            # so the engine settles at w_idle instead of at the band edge
+            T = max(T, min(self.T_idle, self.K_idle * (self.w_idle - w)))
         elif T < self.T_cutoff:
             return 0.0                                 # overrun fuel cut-off
         T = min(T, self.full_load_torque(w))
