@@ -1,19 +1,93 @@
-"""ecu-diag: the diagnostic ECU's command line."""
+"""ecu-diag: the diagnostic ECU's command line (a thin shell over the library)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
+
+from ecu_diag.calibration import CalibrationError, load_calibration
+from truckbus.dbc import DbcError, load_database
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--system", type=int, choices=(1, 2, 3), required=True,
+                   help="diagnosis system (spec 4.4): 1, 2 or 3")
+    p.add_argument("--report", type=Path, metavar="OUT.json", help="write the run's report")
+    p.add_argument("--dbc", type=Path, help="CAN database (default dbc/truck.dbc)")
+    p.add_argument("--calibration", type=Path, help="ECU calibration (default: shipped)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ecu-diag", description="Diagnostic ECU of the hybrid truck: reads the plant's "
+        "CAN frames, checks them, diagnoses, and sends status and DM1 frames.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run on a CAN bus (python-can interface and channel)")
+    _add_common(run)
+    run.add_argument("-i", "--interface", help="python-can interface, e.g. remote, socketcan, "
+                     "virtual (default: python-can's configuration)")
+    run.add_argument("-c", "--channel", help="python-can channel, e.g. ws://127.0.0.1:54701/, vcan0")
+    run.add_argument("-b", "--bitrate", type=int, help="bitrate for interfaces that set one")
+    run.add_argument("--stop-after-idle", type=float, metavar="S",
+                     help="finish after S seconds without frames")
+    rep = sub.add_parser("replay", help="diagnose a candump -L log offline and compare the "
+                         "ECU frames with the logged ones")
+    rep.add_argument("log", type=Path)
+    _add_common(rep)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="ecu-diag",
-        description="Diagnostic ECU for the hybrid truck. Its commands (run, replay, "
-                    "calibrate, evaluate, structure) come with the next releases.")
-    parser.parse_args(argv)
-    parser.print_help()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from ecu_diag.ecu import Ecu
+    from ecu_diag.live import BusError, open_bus, run_live
+    from ecu_diag.replay import LogError, replay
+    try:
+        db = load_database(args.dbc)
+        cal = load_calibration(args.calibration)
+        if args.report and not args.report.parent.exists():
+            raise LogError(f"{args.report}: folder {args.report.parent} does not exist")
+        ecu = Ecu(db, cal, args.system)
+        if args.command == "run":
+            bus = open_bus(args.interface, args.channel, args.bitrate)
+            print(f"ecu-diag: system {args.system} on {args.interface or 'default'} "
+                  f"{args.channel or ''}", file=sys.stderr, flush=True)
+            report = run_live(ecu, bus, args.stop_after_idle, cal,
+                              f"{args.interface}:{args.channel}")
+        else:
+            report = replay(ecu, db, args.log)
+    except (DbcError, CalibrationError, BusError, LogError, OSError) as exc:
+        print(f"ecu-diag: error: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps(report, indent=2)
+    if args.report:
+        args.report.write_text(text + "\n")
+    _print(report)
+    if args.command == "replay" and report["replay"]["equal"] is False:
+        return 1
     return 0
+
+
+def _print(r: dict) -> None:
+    h = r["health"]
+    print(f"ecu-diag: system {r['system']}, {r['ticks']} ticks "
+          f"({r['first_tick']}..{r['last_tick']}), {r['frames_sent']} frames sent")
+    print("  refused frames: " + ", ".join(f"{k} {h[k]}" for k in
+                                          ("unknown_id", "bad_dlc", "bad_crc", "bad_counter",
+                                           "out_of_range")) + f"; timeouts {h['timeouts']}")
+    for d in r["dtcs"]:
+        ev = ", ".join(f"{e['event']} at {e['time_s']} s" for e in d["events"])
+        print(f"  DTC {d['uds']} ({d['description']}): status {d['status']}, {ev}")
+    if not r["dtcs"]:
+        print("  no DTC")
+    if "replay" in r:
+        c = r["replay"]
+        verdict = {True: "equal", False: "DIFFERENT", None: "nothing to compare"}[c["equal"]]
+        print(f"  replay: {c['regenerated_ecu_frames']} ECU frames regenerated, "
+              f"{c['logged_ecu_frames']} in the log: {verdict}")
 
 
 if __name__ == "__main__":

@@ -11,8 +11,9 @@ from plant_sim.cycles import CycleError
 from plant_sim.params import ParameterError
 from plant_sim.scenario import ScenarioError, from_cycle, load_scenario
 from plant_sim.signals import TRUE_SIGNALS
+from truckbus.dbc import DbcError
 
-USER_ERRORS = (ScenarioError, CycleError, ParameterError, OSError)
+USER_ERRORS = (ScenarioError, CycleError, ParameterError, OSError, DbcError)
 
 
 def _positive(text: str) -> float:
@@ -48,7 +49,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--summary", type=Path, metavar="SUMMARY.json", help="run summary")
     run.add_argument("--plot", type=Path, metavar="RUN.png", help="figure of the run")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary text")
+    run.add_argument("-i", "--interface", help="publish each tick on this python-can interface "
+                     "(remote, socketcan, virtual, ...)")
+    run.add_argument("-c", "--channel", help="python-can channel, e.g. ws://127.0.0.1:54701/ or vcan0")
+    run.add_argument("-b", "--bitrate", type=int, help="bitrate for interfaces that set one")
+    run.add_argument("--realtime", action="store_true",
+                     help="pace the ticks at 80 Hz by wall clock and count deadline misses")
+    run.add_argument("--log", type=Path, metavar="RUN.log",
+                     help="write the plant's frames in candump -L format (simulation time)")
+    run.add_argument("--dbc", type=Path, help="CAN database (default dbc/truck.dbc)")
     sub.add_parser("signals", help="list the signals of a tick with their units")
+    hub = sub.add_parser("hub", help="local CAN hub for several processes (python-can-remote "
+                         "server on 127.0.0.1)")
+    hub.add_argument("--port", type=int, default=54701, help="TCP port (0: any free port)")
+    hub.add_argument("--log", type=Path, metavar="FILE", help="log every frame, candump -L format")
+    load = sub.add_parser("busload", help="bus load of the DBC's schedule at 250 and 500 kbit/s")
+    load.add_argument("--dbc", type=Path, help="CAN database (default dbc/truck.dbc)")
     return parser
 
 
@@ -80,10 +96,15 @@ def _run(args, parser) -> int:
     for target in (args.out, args.summary, args.plot):
         if target is not None and not target.parent.exists():
             raise ScenarioError(f"{target}: folder {target.parent} does not exist")
+    for target in (args.log,):
+        if target is not None and not target.parent.exists():
+            raise ScenarioError(f"{target}: folder {target.parent} does not exist")
     sim = Simulator(sc)
     bar = ProgressBar(f"{sc.name}") if not args.quiet else None
-    result = sim.run(progress=bar)
+    with BusOutput(args, sim) as out:
+        result = sim.run(progress=bar, on_tick=out.on_tick if out.active else None)
     summary = summarize(result, sim.vehicle.engine.rho_fuel)
+    summary.update(out.figures())
     if args.out:
         from plant_sim.output import write_csv
         write_csv(result, args.out)
@@ -95,6 +116,72 @@ def _run(args, parser) -> int:
     if not args.quiet:
         _print_summary(summary)
     return 0
+
+
+class BusOutput:
+    """Publishes ticks on a bus and/or a log (``plant-sim run -i/-c``, ``--log``)."""
+
+    def __init__(self, args, sim):
+        self.active = bool(args.interface or args.channel or args.log)
+        self.bus = self.log = self.pacer = None
+        if not self.active:
+            return
+        from truckbus.dbc import load_database
+        from plant_sim.publisher import Pacer, Publisher
+        self.publisher = Publisher(load_database(args.dbc), sim.names, sim.sensors.names)
+        self.dt = sim.dt
+        if args.realtime:
+            self.pacer = Pacer(sim.dt)
+        if args.interface or args.channel:
+            self.bus = _open_bus(args.interface, args.channel, args.bitrate)
+        if args.log:
+            import can
+            self.log = can.CanutilsLogWriter(args.log, channel="can0")
+        self.frames = 0
+
+    def on_tick(self, k: int, row) -> None:
+        if self.pacer:
+            self.pacer.wait(k)
+        for f in self.publisher.frames(k, row[0], row):
+            if self.bus:
+                self.bus.send(f)
+            if self.log:
+                self.log.on_message_received(f)
+            self.frames += 1
+
+    def figures(self) -> dict:
+        if not self.active:
+            return {}
+        out = {"frames_sent": self.frames}
+        if self.pacer:
+            out["deadline_misses_over_5ms"] = self.pacer.misses
+            out["worst_lateness_ms"] = round(self.pacer.worst_s * 1000, 3)
+        return out
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.bus:
+            self.bus.shutdown()
+        if self.log:
+            self.log.stop()
+        return False
+
+
+class BusError(RuntimeError):
+    """The CAN interface could not be opened."""
+
+
+def _open_bus(interface, channel, bitrate):
+    import can
+    kwargs = {k: v for k, v in (("interface", interface), ("channel", channel),
+                                ("bitrate", bitrate)) if v is not None}
+    try:
+        return can.Bus(**kwargs)
+    except Exception as exc:        # python-can and its plug-ins raise many types
+        raise BusError(f"cannot open CAN interface {interface or '(config)'} channel "
+                       f"{channel or '(config)'}: {exc}") from None
 
 
 def _print_summary(s: dict) -> None:
@@ -109,12 +196,26 @@ def _print_summary(s: dict) -> None:
     print(f"  energy balance  in {e['in']:.1f} MJ, out {e['out']:.1f} MJ, "
           f"error {e['relative_error']:+.3%}")
     print(f"  speed           {s['wall_time_s']:.1f} s wall, {s['realtime_factor']:.0f}x real time")
+    if "frames_sent" in s:
+        print(f"  bus             {s['frames_sent']} frames sent", end="")
+        if "deadline_misses_over_5ms" in s:
+            print(f", {s['deadline_misses_over_5ms']} ticks more than 5 ms late "
+                  f"(worst {s['worst_lateness_ms']} ms)", end="")
+        print()
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command == "hub":
+            from plant_sim.hub import run_hub
+            return run_hub(args.port, args.log)
+        if args.command == "busload":
+            from truckbus.busload import report
+            from truckbus.dbc import load_database
+            print(report(load_database(args.dbc)))
+            return 0
         if args.command == "signals":
             from plant_sim.sensors import load_sensor_specs
             for name, unit, what in TRUE_SIGNALS:
@@ -123,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{name + '_sens':18} {spec.unit:8} measured {spec.signal} (sensor {name})")
             return 0
         return _run(args, parser)
-    except USER_ERRORS as exc:
+    except (*USER_ERRORS, BusError) as exc:
         print(f"plant-sim: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

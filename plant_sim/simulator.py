@@ -109,13 +109,18 @@ class Simulator:
                 veh.T_clutch, veh.T_brake, s.w_ice, s.w_em, s.w_gb, s.w_w, s.I_em, s.I_batt,
                 s.U_batt, soc, soc_est, T_batt, veh.fuel_rate, fuel_used, *meas)
 
-    def run(self, progress: Callable[[int, int], None] | None = None) -> RunResult:
-        """Run to the end; ``progress(done_ticks, total_ticks)`` is called now and then."""
+    def run(self, progress: Callable[[int, int], None] | None = None,
+            on_tick: Callable[[int, tuple[float, ...]], None] | None = None) -> RunResult:
+        """Run to the end; ``progress(done_ticks, total_ticks)`` is called now and then,
+        ``on_tick(k, row)`` after every tick (to publish it)."""
         t0 = time.perf_counter()
         rows = array("d")            # 8 bytes a value, not a Python float object each
         every = max(1, self.n_ticks // 200)
         while not self.done:
-            rows.extend(self.step())
+            row = self.step()
+            rows.extend(row)
+            if on_tick:
+                on_tick(self.k - 1, row)
             if progress and self.k % every == 0:
                 progress(self.k, self.n_ticks)
         if progress:

@@ -1,0 +1,35 @@
+"""The ECU's calibration file: values stripped of units and sources."""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+DEFAULT = resources.files("ecu_diag") / "data" / "calibration.toml"
+
+
+class CalibrationError(ValueError):
+    """The calibration file is missing or malformed; the message names the file and key."""
+
+
+def load_calibration(path: Path | None = None) -> dict[str, Any]:
+    where = str(path) if path else "ecu_diag/data/calibration.toml"
+    try:
+        text = Path(path).read_text() if path else DEFAULT.read_text()
+        raw = tomllib.loads(text)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise CalibrationError(f"{where}: {exc}") from None
+
+    def strip(x):
+        if isinstance(x, dict) and "value" in x and "unit" in x:
+            return x["value"]
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items()}
+        return x
+    cal = strip(raw)
+    for key in ("com", "dtc"):
+        if key not in cal:
+            raise CalibrationError(f"{where}: [{key}] missing")
+    return cal

@@ -1,0 +1,102 @@
+"""Communication: received frames to ticks of checked signals (AUTOSAR Com's job).
+
+Frames are checked (identifier, DLC, CRC, alive counter, ranges); refused ones are
+counted by kind and never reach the diagnoser. Frames of one tick share its alive
+counter; the first frame carries the tick number. A tick is handed on when all its
+frames are in, or when the next tick starts. A message not received for more than
+``timeout_ticks`` ticks is timed out: its signals are stale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from truckbus.codec import REFUSALS, Checker
+from truckbus.dbc import PLANT, messages_from
+
+TICK_MOD = 1 << 20
+
+
+@dataclass
+class Tick:
+    tick: int
+    values: dict[str, float]      # latest accepted value of every plant signal
+    fresh: frozenset[str]         # messages received in this tick
+    timed_out: frozenset[str]     # messages older than the timeout
+
+
+class Com:
+    def __init__(self, db, timeout_ticks: int):
+        self.messages = messages_from(db, PLANT)
+        self.names = [m.name for m in self.messages]
+        self.checker = Checker(self.messages)
+        self.other_ids = {m.frame_id for m in db.messages if PLANT not in m.senders}
+        self.timeout_ticks = timeout_ticks
+        self.refused = dict.fromkeys(REFUSALS, 0)
+        self.timeouts = 0
+        self.ticks = 0
+        self.values: dict[str, float] = {}
+        self.last_seen: dict[str, int] = {}
+        self._timed_out: set[str] = set()
+        self._counter: int | None = None
+        self._tick: int | None = None
+        self._frames: dict[str, dict] = {}
+        self._last_tick: int | None = None
+        self._last_counter: int | None = None
+
+    def receive(self, frame) -> list[Tick]:
+        """Take one frame; return the ticks it completes (none, one, or two)."""
+        if frame.arbitration_id in self.other_ids and frame.is_extended_id:
+            return []                                  # ECU or tester traffic
+        checked = self.checker.check(frame)
+        if checked.refusal:
+            self.refused[checked.refusal] += 1
+            return []
+        values, name = checked.values, checked.message.name
+        counter = int(values["alive_counter"])
+        done = []
+        if self._counter is not None and counter != self._counter:
+            done.append(self._complete())
+        if self._counter is None:
+            self._counter, self._frames, self._tick = counter, {}, None
+        self._frames[name] = values
+        if "tick" in values:
+            self._tick = int(values["tick"])
+        if len(self._frames) == len(self.names):
+            done.append(self._complete())
+        return done
+
+    def flush(self) -> list[Tick]:
+        """Hand on a tick still being assembled (at the end of a run)."""
+        return [self._complete()] if self._counter is not None else []
+
+    def _complete(self) -> Tick:
+        counter, frames = self._counter, self._frames
+        if self._tick is not None:
+            tick = self._unwrap(self._tick)
+        elif self._last_tick is not None:
+            tick = self._last_tick + ((counter - self._last_counter) & 0x0F or 16)
+        else:
+            tick = 0
+        self._counter, self._frames, self._tick = None, {}, None
+        self._last_tick, self._last_counter = tick, counter
+        for name, vals in frames.items():
+            self.last_seen[name] = tick
+            for k, v in vals.items():
+                if k not in ("crc", "alive_counter", "tick"):
+                    self.values[k] = v
+        timed_out = {n for n in self.names
+                     if tick - self.last_seen.get(n, tick - self.timeout_ticks - 1) > self.timeout_ticks}
+        self.timeouts += len(timed_out - self._timed_out)
+        self._timed_out = timed_out
+        self.ticks += 1
+        return Tick(tick, dict(self.values), frozenset(frames), frozenset(timed_out))
+
+    def _unwrap(self, raw: int) -> int:
+        if self._last_tick is None:
+            return raw
+        base = self._last_tick - (self._last_tick % TICK_MOD)
+        tick = base + raw
+        if tick < self._last_tick - TICK_MOD // 2:
+            tick += TICK_MOD
+        return tick

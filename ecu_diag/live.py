@@ -1,0 +1,85 @@
+"""Run the ECU on a python-can bus until SIGINT, SIGTERM or an idle timeout."""
+
+from __future__ import annotations
+
+import collections
+import datetime
+import signal
+import sys
+import threading
+import time
+
+import can
+
+from ecu_diag.ecu import Ecu
+
+
+class BusError(RuntimeError):
+    """The CAN interface could not be opened or failed; the message says which."""
+
+
+def open_bus(interface: str | None, channel: str | None, bitrate: int | None = None) -> can.BusABC:
+    kwargs = {k: v for k, v in (("interface", interface), ("channel", channel),
+                                ("bitrate", bitrate)) if v is not None}
+    try:
+        return can.Bus(**kwargs)
+    except Exception as exc:          # python-can and its plug-ins raise many types
+        where = f"interface {interface or '(config)'} channel {channel or '(config)'}"
+        raise BusError(f"cannot open CAN {where}: {exc}") from None
+
+
+class Watchdog:
+    """Armed when ticks arrive at real-time pace; reports silence of more than a
+    timeout of wall-clock time."""
+
+    def __init__(self, dt: float, timeout_ticks: int, realtime_ratio: float):
+        self.timeout_s = (timeout_ticks + 0.5) * dt
+        self.dt, self.ratio = dt, realtime_ratio
+        self.recent = collections.deque(maxlen=40)     # (wall time, tick)
+
+    def saw(self, now: float, tick: int | None) -> None:
+        if tick is not None:
+            self.recent.append((now, tick))
+
+    @property
+    def armed(self) -> bool:
+        if len(self.recent) < self.recent.maxlen:
+            return False
+        (w0, t0), (w1, t1) = self.recent[0], self.recent[-1]
+        return (t1 - t0) * self.dt <= self.ratio * (w1 - w0)
+
+
+def run_live(ecu: Ecu, bus: can.BusABC, stop_after_idle: float | None,
+             calibration: dict, source: str) -> dict:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    com = calibration["com"]
+    dog = Watchdog(com["tick_period"], com["timeout_ticks"], com["realtime_ratio"])
+    started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    t_start = time.perf_counter()
+    last_frame = time.perf_counter()
+    try:
+        while not stop.is_set():
+            msg = bus.recv(timeout=0.005)
+            now = time.perf_counter()
+            if msg is not None:
+                last_frame = now
+                for out in ecu.on_frame(msg):
+                    bus.send(out)
+                dog.saw(now, ecu.last_tick)
+                continue
+            silent = now - last_frame
+            if dog.armed and silent > dog.timeout_s:
+                for out in ecu.on_silence(silent):
+                    bus.send(out)
+            if stop_after_idle is not None and silent > stop_after_idle:
+                break
+        for out in ecu.finish():
+            bus.send(out)
+    except can.CanError as exc:
+        print(f"ecu-diag: bus error: {exc}", file=sys.stderr)
+    finally:
+        bus.shutdown()
+    return {**ecu.report(), "source": source, "started_at": started,
+            "wall_time_s": round(time.perf_counter() - t_start, 3)}

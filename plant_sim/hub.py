@@ -1,0 +1,80 @@
+"""A local, reliable CAN hub for two or more processes on one machine.
+
+python-can-remote's websocket server bound to 127.0.0.1; each client gets a python-can
+``virtual`` bus on one shared channel inside this process, so every frame one client
+sends reaches all others, in order, over TCP. Clients use
+``-i remote -c ws://127.0.0.1:PORT/``. With a log file the hub records every frame in
+candump -L format itself (a python-can logger on a remote client loses its file at
+shutdown) and flushes it on SIGINT or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from pathlib import Path
+
+import can
+from can_remote import RemoteServer
+
+HOST = "127.0.0.1"
+
+
+class Hub:
+    def __init__(self, port: int, log: Path | None = None):
+        self.channel = f"truck-hub-{id(self)}"
+        self.server = RemoteServer(host=HOST, port=port, interface="virtual", channel=self.channel)
+        self.port = self.server.server_port
+        self._log = None
+        self._stop = threading.Event()
+        if log is not None:
+            self._tap = can.Bus(interface="virtual", channel=self.channel)
+            self._log = can.CanutilsLogWriter(log, channel="can0")
+            self._logger = threading.Thread(target=self._record, daemon=True)
+            self._logger.start()
+
+    @property
+    def url(self) -> str:
+        return f"ws://{HOST}:{self.port}/"
+
+    def _record(self) -> None:
+        while not self._stop.is_set():
+            msg = self._tap.recv(0.1)
+            if msg is not None:
+                self._write(msg)
+
+    def _write(self, msg: can.Message) -> None:
+        msg.channel = None          # logged as can0, not the hub's internal channel name
+        self._log.on_message_received(msg)
+
+    def serve_forever(self) -> None:
+        self.server.serve_forever(poll_interval=0.1)
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+        if self._log is not None:
+            self._stop.set()
+            self._logger.join(1.0)
+            while (msg := self._tap.recv(0)) is not None:     # what is still queued
+                self._write(msg)
+            self._log.stop()
+            self._tap.shutdown()
+
+
+def run_hub(port: int, log: Path | None) -> int:
+    hub = Hub(port, log)
+    print(f"hub listening on {hub.url}" + (f", logging to {log}" if log else ""), flush=True)
+
+    def stop(signum, frame):
+        threading.Thread(target=hub.server.shutdown, daemon=True).start()
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    try:
+        hub.serve_forever()
+    finally:
+        hub.close()
+        print("hub stopped", file=sys.stderr, flush=True)
+    return 0
