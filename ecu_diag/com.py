@@ -4,7 +4,8 @@ Frames are checked (identifier, DLC, CRC, alive counter, ranges); refused ones a
 counted by kind and never reach the diagnoser. Frames of one tick share its alive
 counter; the first frame carries the tick number. A tick is handed on when all its
 frames are in, or when the next tick starts. A message not received for more than
-``timeout_ticks`` ticks is timed out: its signals are stale.
+``timeout_ticks`` ticks is timed out: its signals are stale, and its alive-counter
+sequence restarts with the next frame that comes.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ class Com:
     def __init__(self, db, timeout_ticks: int):
         self.messages = messages_from(db, PLANT)
         self.names = [m.name for m in self.messages]
+        self._ids = {m.name: m.frame_id for m in self.messages}
         self.checker = Checker(self.messages)
         self.other_ids = {m.frame_id for m in db.messages if PLANT not in m.senders}
         self.timeout_ticks = timeout_ticks
@@ -56,29 +58,29 @@ class Com:
         counter = int(values["alive_counter"])
         done = []
         if self._counter is not None and counter != self._counter:
-            done.append(self._complete())
+            done += self._complete()
         if self._counter is None:
             self._counter, self._frames, self._tick = counter, {}, None
         self._frames[name] = values
         if "tick" in values:
             self._tick = int(values["tick"])
         if len(self._frames) == len(self.names):
-            done.append(self._complete())
+            done += self._complete()
         return done
 
     def flush(self) -> list[Tick]:
         """Hand on a tick still being assembled (at the end of a run)."""
-        return [self._complete()] if self._counter is not None else []
+        return self._complete() if self._counter is not None else []
 
-    def _complete(self) -> Tick:
+    def _complete(self) -> list[Tick]:
         counter, frames = self._counter, self._frames
-        if self._tick is not None:
-            tick = self._unwrap(self._tick)
+        self._counter, self._frames, self._tick, raw = None, {}, None, self._tick
+        if raw is not None:
+            tick = self._unwrap(raw)
         elif self._last_tick is not None:
             tick = self._last_tick + ((counter - self._last_counter) & 0x0F or 16)
         else:
-            tick = 0
-        self._counter, self._frames, self._tick = None, {}, None
+            return []          # joined mid-tick (ECU started late): its number is unknown
         self._last_tick, self._last_counter = tick, counter
         for name, vals in frames.items():
             self.last_seen[name] = tick
@@ -89,8 +91,10 @@ class Com:
                      if tick - self.last_seen.get(n, tick - self.timeout_ticks - 1) > self.timeout_ticks}
         self.timeouts += len(timed_out - self._timed_out)
         self._timed_out = timed_out
+        for name in timed_out:          # the sequence starts afresh when it comes back
+            self.checker.last_counter.pop(self._ids[name], None)
         self.ticks += 1
-        return Tick(tick, dict(self.values), frozenset(frames), frozenset(timed_out))
+        return [Tick(tick, dict(self.values), frozenset(frames), frozenset(timed_out))]
 
     def _unwrap(self, raw: int) -> int:
         if self._last_tick is None:

@@ -1,0 +1,107 @@
+"""The DBC is the contract: it loads strictly, carries every signal the diagnosis
+needs, with ranges and resolutions fit for fixed point, and fits the bus."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import pytest
+
+from plant_sim.sensors import load_sensor_specs
+from truckbus.busload import bus_load, frame_bits
+from truckbus.dbc import DEFAULT_DBC, ECU, PLANT, load_database, messages_from
+
+DB = load_database()
+RATE, SENSORS = load_sensor_specs()
+CONTROL = ["U_em_control", "gear", "clutch", "T_brake_control", "ice_controller", "T_ice_req",
+           "T_em_req", "acc", "brake", "SoC_est"]
+
+
+def plant_signals() -> dict:
+    return {s.name: s for m in messages_from(DB, PLANT) for s in m.signals}
+
+
+def test_dbc_loads_strictly_and_dumps_cleanly():
+    p = subprocess.run([sys.executable, "-m", "cantools", "dump", str(DEFAULT_DBC)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "PLANT_SPEED_A" in p.stdout and not p.stderr
+    assert {n.name for n in DB.nodes} == {"PLANT", "ECU_DIAG", "TESTER"}
+
+
+def test_every_sensor_and_control_signal_is_on_the_bus():
+    names = plant_signals()
+    assert set(SENSORS) | set(CONTROL) <= set(names)
+    assert "tick" in names
+
+
+def test_ids_are_29_bit_j1939_and_every_message_has_a_cycle_time():
+    for m in DB.messages:
+        assert m.is_extended_frame and m.frame_id < (1 << 29) and m.protocol == "j1939"
+        assert m.cycle_time and m.length == 8
+    assert {m.frame_id & 0xFF for m in messages_from(DB, PLANT)} == {0x03}
+    assert {m.frame_id & 0xFF for m in messages_from(DB, ECU)} == {0xF9}
+
+
+def test_every_periodic_frame_has_alive_counter_and_crc():
+    for m in DB.messages:
+        names = {s.name for s in m.signals}
+        assert {"alive_counter", "crc"} <= names, m.name
+        crc = m.get_signal_by_name("crc")
+        assert crc.length == 8 and crc.start % 8 == 0
+        assert m.get_signal_by_name("alive_counter").length == 4
+
+
+@pytest.mark.parametrize("name", list(SENSORS))
+def test_sensor_resolution_is_at_most_a_quarter_of_its_noise_sigma(name):
+    sigma = math.sqrt(SENSORS[name].additive_power * RATE)
+    assert plant_signals()[name].scale <= sigma / 4
+
+
+def test_ranges_cover_the_physical_range_with_margin(ftp75_run):
+    sigs = plant_signals()
+    for name, s in sigs.items():
+        if name in ("crc", "alive_counter", "tick"):
+            continue
+        col = f"{name}_sens" if name in SENSORS else name
+        x = ftp75_run[col]
+        lo, hi = x.min(), x.max()
+        margin = 0.1 * max(hi - lo, 1.0)
+        # a margin beyond what FTP75 reaches, except at natural bounds (pedals, gear 12)
+        assert s.minimum <= lo - margin or (s.minimum == 0 and lo >= 0), (name, lo)
+        bounded = {"acc": 1, "brake": 1, "clutch": 1, "gear": 12}
+        assert s.maximum >= hi + margin or (name in bounded and s.maximum == bounded[name]), \
+            (name, hi)
+        # and the raw integer carries the range
+        n = s.length
+        raw_lo, raw_hi = (-(1 << (n - 1)), (1 << (n - 1)) - 1) if s.is_signed else (0, (1 << n) - 1)
+        assert raw_lo * s.scale + s.offset <= s.minimum + 1e-9
+        assert raw_hi * s.scale + s.offset >= s.maximum - 1e-9
+        # control signals: quantisation below 0.1 % of their range
+        if name in CONTROL and name not in ("gear", "clutch"):
+            assert s.scale <= 0.005 * (s.maximum - s.minimum)
+
+
+def test_bus_load_is_at_most_40_percent_at_250_kbit_with_worst_case_stuffing():
+    assert frame_bits(8) == 160          # 131 bits + 29 worst-case stuff bits
+    assert bus_load(DB, 250_000) <= 0.40
+    assert bus_load(DB, 500_000) == pytest.approx(bus_load(DB, 250_000) / 2)
+
+
+def test_busload_command_prints_both_bitrates():
+    p = subprocess.run([sys.executable, "-m", "plant_sim", "busload"], capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 0
+    assert "bus load at 250 kbit/s: 34.1%" in p.stdout and "500 kbit/s" in p.stdout
+
+
+def test_a_malformed_dbc_is_refused_with_its_name(tmp_path):
+    from truckbus.dbc import DbcError
+    bad = tmp_path / "bad.dbc"
+    bad.write_text("BO_ 1 X: 8 PLANT\n SG_ a : 0|80@1+ (1,0) [0|1] \"\" ECU\n")
+    with pytest.raises(DbcError, match=str(bad)):
+        load_database(bad)
+    p = subprocess.run([sys.executable, "-m", "plant_sim", "busload", "--dbc", str(bad)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and str(bad) in p.stderr

@@ -1,0 +1,172 @@
+"""Two processes over the local hub, as a user runs them: hub log, replay, tools,
+a plant that dies, an ECU that restarts. Every process is stopped by the test."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from plant_sim.closed_loop import ClosedLoop
+from truckbus.dbc import DEFAULT_DBC
+
+RUN_FIELDS = {"wall_time_s", "started_at", "source", "health"}
+
+
+def _wait(p, timeout):
+    try:
+        return p.wait(timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{p.args} did not finish in {timeout} s")
+
+
+@pytest.fixture(scope="module")
+def accelerated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("loop")
+    with ClosedLoop(out, system=1) as loop:
+        loop.start_hub()
+        ecu = loop.start_ecu(out / "ecu.json", idle_s=1.5)
+        time.sleep(0.5)
+        plant = loop.run_plant(["--cycle", "ftp75", "--duration", "60", "--quiet", "--seed", "5",
+                                "--log", str(out / "plant.log")], out / "plant.json")
+        assert _wait(plant, 120) == 0
+        assert _wait(ecu, 60) == 0
+    return out
+
+
+def test_ecu_diagnoses_every_tick_over_the_hub(accelerated):
+    r = json.loads((accelerated / "ecu.json").read_text())
+    assert r["ticks"] == 60 * 80 + 1 and r["first_tick"] == 0
+    assert all(r["health"][k] == 0 for k in ("unknown_id", "bad_dlc", "bad_crc", "bad_counter",
+                                             "out_of_range", "timeouts"))
+    assert r["dtcs"] == []
+
+
+def test_hub_log_has_every_frame_in_order_and_replay_regenerates_the_ecu_frames(accelerated):
+    lines = (accelerated / "hub.log").read_text().splitlines()
+    plant_lines = (accelerated / "plant.log").read_text().splitlines()
+    plant_in_hub = [ln.split()[2] for ln in lines if ln.split()[2].startswith("0CFF")]
+    assert plant_in_hub == [ln.split()[2] for ln in plant_lines]     # same frames, same order
+    rep = accelerated / "replay.json"
+    p = subprocess.run([sys.executable, "-m", "ecu_diag", "replay", str(accelerated / "hub.log"),
+                        "--system", "1", "--report", str(rep)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    replayed = json.loads(rep.read_text())
+    assert replayed["replay"]["equal"] is True and replayed["replay"]["logged_ecu_frames"] > 500
+    live = json.loads((accelerated / "ecu.json").read_text())
+    assert {k: v for k, v in live.items() if k not in RUN_FIELDS} == \
+        {k: v for k, v in replayed.items() if k not in RUN_FIELDS | {"replay"}}
+
+
+def test_hub_log_decodes_with_cantools(accelerated):
+    head = "\n".join((accelerated / "hub.log").read_text().splitlines()[:12]) + "\n"
+    p = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DEFAULT_DBC)],
+                       input=head, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "PLANT_SPEED_A(" in p.stdout and "w_ice:" in p.stdout
+
+
+@pytest.mark.parametrize("tool", ["log2asc", "log2long"])
+def test_hub_log_converts_with_can_utils(accelerated, tool):
+    if shutil.which(tool) is None:
+        pytest.skip(f"{tool} not installed (Debian package can-utils)")
+    log = accelerated / "hub.log"
+    args = [tool, "-I", str(log), "can0"] if tool == "log2asc" else [tool]
+    p = subprocess.run(args, stdin=None if tool == "log2asc" else log.open(),
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0
+    body = p.stdout.splitlines()
+    assert sum("CFF1003" in ln for ln in body) == 60 * 80 + 1
+
+
+def test_killed_plant_raises_u0100_within_100_ms_and_the_ecu_keeps_running(tmp_path):
+    with ClosedLoop(tmp_path, system=1) as loop:
+        loop.start_hub()
+        ecu = loop.start_ecu(tmp_path / "ecu.json", idle_s=30)
+        time.sleep(0.5)
+        plant = loop.run_plant(["--cycle", "ftp75", "--realtime", "--quiet"],
+                               tmp_path / "plant.json")
+        time.sleep(3.0)
+        plant.kill()
+        plant.wait()
+        time.sleep(1.0)
+        assert ecu.poll() is None                      # still running
+        ecu.terminate()
+        assert _wait(ecu, 10) == 0
+    r = json.loads((tmp_path / "ecu.json").read_text())
+    assert len(r["health"]["watchdog_events"]) == 1
+    lines = [ln.split() for ln in (tmp_path / "hub.log").read_text().splitlines()]
+    last_plant = max(float(t[0][1:-1]) for t in lines if t[2].startswith("0CFF"))
+    from truckbus.dbc import load_database
+    db = load_database()
+    dm1 = db.get_message_by_name("DM1")
+    u0100 = [float(t[0][1:-1]) for t in lines if t[2].startswith("18FECAF9")
+             and db.decode_message(dm1.frame_id, bytes.fromhex(t[2].split("#")[1]))["spn_low"] == 639]
+    assert u0100, "no DM1 with the lost-communication DTC"
+    assert 0 < u0100[0] - last_plant < 0.100
+
+
+def test_restarted_ecu_resumes_on_the_next_tick(tmp_path):
+    with ClosedLoop(tmp_path, system=1) as loop:
+        loop.start_hub()
+        plant = loop.run_plant(["--cycle", "ftp75", "--realtime", "--quiet", "--duration", "8"],
+                               tmp_path / "plant.json")
+        time.sleep(2.0)
+        first = loop.start_ecu(tmp_path / "ecu1.json", idle_s=30)
+        time.sleep(2.0)
+        first.kill()
+        first.wait()
+        second = loop.start_ecu(tmp_path / "ecu2.json", idle_s=1.0)
+        assert _wait(plant, 30) == 0
+        assert _wait(second, 30) == 0
+    r = json.loads((tmp_path / "ecu2.json").read_text())
+    assert r["first_tick"] > 200 and r["last_tick"] == 8 * 80
+    assert r["ticks"] == r["last_tick"] - r["first_tick"] + 1            # no tick lost
+    assert all(r["health"][k] == 0 for k in ("bad_dlc", "bad_crc", "bad_counter", "timeouts"))
+
+
+def test_closed_loop_stops_every_process_when_the_plant_fails(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "plant_sim.closed_loop", "--out", str(tmp_path),
+                        "--", "--cycle", "nonexistent"], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 1 and "the plant failed" in p.stderr
+    left = subprocess.run(["pgrep", "-f", f"--report {tmp_path}"], capture_output=True, text=True)
+    assert left.stdout.strip() == ""
+
+
+def test_plant_realtime_counts_deadline_misses(tmp_path):
+    s = tmp_path / "s.json"
+    p = subprocess.run([sys.executable, "-m", "plant_sim", "run", "--cycle", "eudc",
+                        "--duration", "2", "--realtime", "--log", str(tmp_path / "p.log"),
+                        "--summary", str(s), "--quiet"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(s.read_text())
+    assert summary["wall_time_s"] >= 1.9
+    assert "deadline_misses_over_5ms" in summary and summary["frames_sent"] == 6 * 161
+
+
+def test_plant_log_replays_without_ecu_frames_to_compare(tmp_path):
+    log = tmp_path / "p.log"
+    subprocess.run([sys.executable, "-m", "plant_sim", "run", "--cycle", "eudc", "--duration",
+                    "5", "--log", str(log), "--quiet"], check=True, timeout=60)
+    p = subprocess.run([sys.executable, "-m", "ecu_diag", "replay", str(log), "--system", "1"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "nothing to compare" in p.stdout and "401 ticks" in p.stdout
+
+
+@pytest.mark.parametrize("content, says", [
+    ("(0.0) can0 0CFF1003\n", ":1: not a candump -L line"),
+    ("(0.0) can0 0CFF1003#ABC\n", "odd number of hex digits"),
+    ("garbage\n", ":1:"),
+])
+def test_bad_log_is_refused_with_line_and_reason(tmp_path, content, says):
+    log = tmp_path / "bad.log"
+    log.write_text(content)
+    p = subprocess.run([sys.executable, "-m", "ecu_diag", "replay", str(log), "--system", "1"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and says in p.stderr
