@@ -12,16 +12,19 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# hub, ECU and plant as three processes: FTP75 with a battery short circuit at 400 s,
+# accelerated, the first 600 s; every child stops when the demo ends, fails or gets Ctrl-C
 demo: $(STAMP)
-	mkdir -p out
-	$(BIN)/plant-sim run --cycle ftp75 --seed 1 --summary out/ftp75-summary.json --plot out/ftp75.png
-	@echo "figure: out/ftp75.png, summary: out/ftp75-summary.json"
+	$(BIN)/python -m plant_sim.closed_loop --system 1 --out out/demo -- \
+	    scenarios/ftp75_batt_sc.toml --duration 600 --plot out/demo/run.png
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plant.py
+	$(BIN)/python benchmarks/bench_ecu.py
+	$(BIN)/python benchmarks/bench_loop.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
