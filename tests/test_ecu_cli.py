@@ -1,0 +1,34 @@
+"""ecu-diag and plant-sim on a bus that is not there: one clear line, exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+
+def _run(module: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True,
+                          timeout=60)
+
+
+@pytest.mark.parametrize("module, args, says", [
+    ("ecu_diag", ["run", "--system", "1", "-i", "remote", "-c", "ws://127.0.0.1:1/"],
+     "cannot open CAN interface remote channel ws://127.0.0.1:1/"),
+    ("ecu_diag", ["run", "--system", "1", "-i", "nosuch", "-c", "x"], "Unknown interface type"),
+    ("ecu_diag", ["replay", "/no/such.log", "--system", "2"], "no such log file"),
+    ("ecu_diag", ["replay", "x.log", "--system", "1", "--dbc", "/no/truck.dbc"], "no such DBC file"),
+    ("plant_sim", ["run", "--cycle", "eudc", "--duration", "1", "-i", "remote", "-c",
+                   "ws://127.0.0.1:1/"], "cannot open CAN interface remote"),
+])
+def test_unreachable_bus_or_missing_file_gives_one_line_and_exit_2(module, args, says):
+    p = _run(module, *args)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert says in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("args", [["run"], ["run", "--system", "4"], ["fly"]])
+def test_bad_ecu_command_lines_get_usage(args):
+    p = _run("ecu_diag", *args)
+    assert p.returncode == 2 and "usage: ecu-diag" in p.stderr
