@@ -36,15 +36,62 @@ def build_parser() -> argparse.ArgumentParser:
                          "ECU frames with the logged ones")
     rep.add_argument("log", type=Path)
     _add_common(rep)
+    cal = sub.add_parser("calibrate", help="derive each test's CUSUM offset and threshold "
+                         "from fault-free runs on the calibration seeds (off-board tool)")
+    cal.add_argument("--system", type=int, choices=(1, 2, 3), required=True)
+    cal.add_argument("--seeds", type=int, nargs="+", help="calibration seeds (default 1001..1005)")
+    cal.add_argument("--calibration", type=Path, help="file to update (default: the shipped one)")
+    ev = sub.add_parser("evaluate", help="run scenarios through plant, bus and ECU for each "
+                        "system and seed, in parallel, and write report.json, report.md, figures")
+    ev.add_argument("--systems", type=int, nargs="+", choices=(1, 2, 3), required=True)
+    ev.add_argument("--scenarios", type=Path, required=True, help="folder of scenario files")
+    ev.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default 1..10)")
+    ev.add_argument("--report", type=Path, required=True, metavar="DIR")
+    ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
     return parser
+
+
+def _evaluate(args) -> int:
+    from evaluation.evaluate import EVALUATION_SEEDS, SYSTEM_FAULTS, evaluate
+    from evaluation.progress import ProgressBar
+    for system in args.systems:
+        if system not in SYSTEM_FAULTS:
+            raise ValueError(f"--systems: diagnosis system {system} is not in this release yet; "
+                             f"available: {', '.join(map(str, SYSTEM_FAULTS))}")
+    if not args.scenarios.is_dir():
+        raise ValueError(f"--scenarios: {args.scenarios} is not a folder of scenario files")
+    seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
+    rows = evaluate(args.systems, args.scenarios, seeds, args.report,
+                    ProgressBar("evaluation runs"), args.workers)
+    fa = sum(r["false_alarm"] for r in rows)
+    print(f"{len(rows)} runs, {fa} with a false alarm; report in {args.report}/report.md")
+    return 0
+
+
+def _calibrate(args) -> int:
+    # an off-board tool: it runs the plant through the test bench, the ECU never does
+    from evaluation.calibrate import CALIBRATION_SEEDS, calibrate
+    seeds = tuple(args.seeds) if args.seeds else CALIBRATION_SEEDS
+    values = calibrate(args.system, seeds, args.calibration, show_progress=True)
+    for test, (nu, J) in values.items():
+        print(f"system {args.system} {test}: nu = {nu:.6g}, J = {J:.6g}")
+    print(f"written to {args.calibration or 'ecu_diag/data/calibration.toml'}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in ("calibrate", "evaluate"):
+        try:
+            return _calibrate(args) if args.command == "calibrate" else _evaluate(args)
+        except (CalibrationError, OSError, ValueError) as exc:
+            print(f"ecu-diag: error: {exc}", file=sys.stderr)
+            return 2
     from ecu_diag.ecu import Ecu
     from ecu_diag.live import BusError, open_bus, run_live
     from ecu_diag.replay import LogError, replay
+    from ecu_diag.systems import SystemNotBuilt
     try:
         db = load_database(args.dbc)
         cal = load_calibration(args.calibration)
@@ -59,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
                               f"{args.interface}:{args.channel}")
         else:
             report = replay(ecu, db, args.log)
-    except (DbcError, CalibrationError, BusError, LogError, OSError) as exc:
+    except (DbcError, CalibrationError, BusError, LogError, OSError, SystemNotBuilt) as exc:
         print(f"ecu-diag: error: {exc}", file=sys.stderr)
         return 2
     text = json.dumps(report, indent=2)

@@ -12,7 +12,7 @@ import can
 
 from ecu_diag.com import Com, Tick
 from ecu_diag.dem import Dem
-from ecu_diag.diagnoser import PassThrough
+from ecu_diag.systems import create as create_system
 from truckbus.codec import Encoder
 from truckbus.dbc import ECU, messages_from
 
@@ -28,7 +28,9 @@ class Ecu:
         self.health_every = com["health_every_ticks"]
         self.com = Com(db, com["timeout_ticks"])
         self.dem = Dem(calibration["dtc"])
-        self.diagnoser = diagnoser or PassThrough()
+        signal_message = {s.name: m.name for m in self.com.messages for s in m.signals}
+        self.diagnoser = diagnoser or create_system(system, calibration, signal_message, self.dt)
+        self.tick_listeners: list = []       # called with (tick, outputs) after every tick
         self.state = self.diagnoser.init_state()
         tx = messages_from(db, ECU)
         self.tx = {m.name: m for m in tx}
@@ -72,7 +74,13 @@ class Ecu:
         usable = frozenset(n for n in self.com.names if n not in t.timed_out)
         prev = self.outputs
         self.outputs = self.diagnoser.step(self.state, t.values, usable)
+        for listener in self.tick_listeners:
+            listener(t.tick, self.outputs)
         changed = self.dem.report(COMM_DTC, bool(t.timed_out), t.tick)
+        faults = getattr(self.diagnoser, "faults", [])
+        for i, fault in enumerate(faults):      # a DTC for a single isolated fault
+            isolated = self.outputs.candidates == 1 << i
+            changed |= self.dem.report(fault, isolated, t.tick)
         out = []
         if t.tick % self.status_every == 0:
             out += self._status_frames()

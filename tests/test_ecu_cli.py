@@ -17,7 +17,7 @@ def _run(module: str, *args: str) -> subprocess.CompletedProcess:
     ("ecu_diag", ["run", "--system", "1", "-i", "remote", "-c", "ws://127.0.0.1:1/"],
      "cannot open CAN interface remote channel ws://127.0.0.1:1/"),
     ("ecu_diag", ["run", "--system", "1", "-i", "nosuch", "-c", "x"], "Unknown interface type"),
-    ("ecu_diag", ["replay", "/no/such.log", "--system", "2"], "no such log file"),
+    ("ecu_diag", ["replay", "/no/such.log", "--system", "1"], "no such log file"),
     ("ecu_diag", ["replay", "x.log", "--system", "1", "--dbc", "/no/truck.dbc"], "no such DBC file"),
     ("plant_sim", ["run", "--cycle", "eudc", "--duration", "1", "-i", "remote", "-c",
                    "ws://127.0.0.1:1/"], "cannot open CAN interface remote"),

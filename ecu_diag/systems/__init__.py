@@ -1,0 +1,15 @@
+"""The diagnosis systems of spec 4.4-4.5, each ``step(state, inputs, usable) -> Outputs``."""
+
+from __future__ import annotations
+
+
+class SystemNotBuilt(ValueError):
+    """The requested diagnosis system is not in this release."""
+
+
+def create(system: int, calibration: dict, signal_message: dict[str, str], dt: float):
+    if system == 1:
+        from ecu_diag.systems.system1 import System1
+        return System1(calibration, signal_message, dt)
+    raise SystemNotBuilt(f"--system {system}: diagnosis system {system} is not in this release yet; "
+                         "available: 1")

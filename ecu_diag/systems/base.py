@@ -1,0 +1,58 @@
+"""What every diagnosis system shares: CUSUM over its tests, validity, isolation.
+
+A system computes its residuals and their validity; this base runs the CUSUM of each
+test (not updated while invalid or while a message it reads is timed out), the
+alarms, and the candidates from the decision structure in the calibration.
+"""
+
+from __future__ import annotations
+
+from ecu_diag.cusum import cusum_step
+from ecu_diag.diagnoser import Outputs
+from ecu_diag.isolation import candidates, fault_masks
+
+
+class DiagnosisSystem:
+    number = 0
+    # test name -> signals it reads (its messages must be usable)
+    reads: dict[str, tuple[str, ...]] = {}
+
+    def __init__(self, calibration: dict, signal_message: dict[str, str], dt: float):
+        sc = calibration[f"system{self.number}"]
+        self.faults: list[str] = sc["faults"]
+        self.test_names = list(sc["tests"])
+        self.n_tests = len(self.test_names)
+        tests = sc["tests"]
+        self.structure = {t: tests[t]["faults"] for t in self.test_names}
+        self.masks = fault_masks(self.faults, self.structure, self.test_names)
+        self.all_faults = (1 << len(self.faults)) - 1
+        self.nu = [float(tests[t].get("nu", 0.0)) for t in self.test_names]
+        self.J = [float(tests[t].get("J", 1.0)) for t in self.test_names]
+        self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
+        self.model = calibration["model"]
+        self.dt = dt
+
+    def init_state(self) -> dict:
+        return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,
+                "valid": [False] * self.n_tests, **self.init_residual_state()}
+
+    def init_residual_state(self) -> dict:
+        return {}
+
+    def residuals(self, state: dict, x: dict[str, float]) -> tuple[list[float], list[bool]]:
+        raise NotImplementedError
+
+    def step(self, state: dict, x: dict[str, float], usable: frozenset[str]) -> Outputs:
+        r, valid = self.residuals(state, x)
+        T, alarmed, tests = state["T"], 0, []
+        for k in range(self.n_tests):
+            ok = valid[k] and self.needs[k] <= usable
+            if ok:
+                T[k] = cusum_step(T[k], r[k], self.nu[k])
+            alarm = T[k] > self.J[k]
+            if alarm:
+                alarmed |= 1 << k
+            state["r"][k], state["valid"][k] = r[k], ok
+            tests.append({"valid": ok, "alarm": alarm, "T_over_J": T[k] / self.J[k],
+                          "r": r[k], "T": T[k]})
+        return Outputs(tests, candidates(alarmed, self.masks, self.all_faults), alarmed)

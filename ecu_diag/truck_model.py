@@ -1,0 +1,34 @@
+"""The ECU's model of the truck's correct behaviour, from its calibration [model].
+
+Small pure functions a fixed-point port maps one to one: lookups with linear
+interpolation, guarded divisions and square roots.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def interp(x: float, xs: list[float], ys: list[float]) -> float:
+    """Linear interpolation in a table, clamped at its ends (at most len(xs) steps)."""
+    if x <= xs[0]:
+        return ys[0]
+    for i in range(1, len(xs)):
+        if x <= xs[i]:
+            return ys[i - 1] + (ys[i] - ys[i - 1]) * (x - xs[i - 1]) / (xs[i] - xs[i - 1])
+    return ys[-1]
+
+
+def filter_gain(dt: float, tau: float) -> float:
+    """Exact discretisation of 1/(tau s + 1) for an input held over dt."""
+    return 1.0 - math.exp(-dt / tau)
+
+
+def battery_current(P: float, E_oc: float, R: float, U_min: float) -> float:
+    """I_batt with I (E_oc - R I) = P, the root near P / E_oc (2.4 with the battery)."""
+    if E_oc <= U_min:
+        return P / U_min
+    disc = E_oc * E_oc - 4.0 * R * P
+    if disc < 0.0:
+        return E_oc / (2.0 * R)
+    return 2.0 * P / (E_oc + math.sqrt(disc))

@@ -1,0 +1,95 @@
+"""Derive each test's CUSUM offset nu and threshold J from fault-free runs.
+
+The rule (README): nu_k is the 99th percentile of |r_k| over the valid ticks of the
+fault-free calibration runs, so E{|r| - nu} < 0 without a fault; J_k is MARGIN times
+the largest CUSUM quantity T_k any calibration run reaches with that nu. Calibration
+runs use seeds reserved for calibration (CALIBRATION_SEEDS), never the evaluation
+seeds, and never a fault scenario.
+"""
+
+from __future__ import annotations
+
+import re
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from ecu_diag.calibration import DEFAULT, load_calibration
+from ecu_diag.cusum import cusum_step
+from evaluation.loop import run_loop
+from evaluation.scenarios import fault_free
+from evaluation.progress import ProgressBar
+
+CALIBRATION_SEEDS = (1001, 1002, 1003, 1004, 1005)
+QUANTILE = 0.99
+MARGIN = 2.0
+UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"}}
+
+
+def _residuals(args):
+    system, seed = args
+    tr = run_loop(fault_free(system, seed), system, _uncalibrated(system))
+    return tr.r, tr.valid, tr.test_names
+
+
+def _uncalibrated(system: int) -> dict:
+    cal = load_calibration()
+    for t in cal[f"system{system}"]["tests"].values():
+        t["nu"], t["J"] = 0.0, 1e300          # residuals only, no alarm
+    return cal
+
+
+def derive(runs) -> dict[str, tuple[float, float]]:
+    """``runs``: (r, valid, names) per calibration run -> {test: (nu, J)}."""
+    names = runs[0][2]
+    out = {}
+    for k, name in enumerate(names):
+        nu = float(np.quantile(np.concatenate([np.abs(r[v[:, k], k]) for r, v, _ in runs]),
+                               QUANTILE))
+        worst = 0.0
+        for r, v, _ in runs:
+            T = 0.0
+            for x, ok in zip(r[:, k], v[:, k]):
+                if ok:
+                    T = cusum_step(T, x, nu)
+                    worst = max(worst, T)
+        out[name] = (nu, MARGIN * max(worst, nu))
+    return out
+
+
+def calibrate(system: int, seeds=CALIBRATION_SEEDS, path: Path | None = None,
+              show_progress: bool = False, workers: int = 2) -> dict[str, tuple[float, float]]:
+    progress = ProgressBar("calibration runs") if show_progress else None
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        runs = []
+        for i, res in enumerate(pool.map(_residuals, [(system, s) for s in seeds])):
+            runs.append(res)
+            if progress:
+                progress(i + 1, len(seeds))
+    values = derive(runs)
+    write(system, values, seeds, path)
+    return values
+
+
+def write(system: int, values: dict[str, tuple[float, float]], seeds, path: Path | None) -> None:
+    """Set nu and J of each test in the calibration file, keeping everything else."""
+    path = Path(path) if path else Path(str(DEFAULT))
+    lines = path.read_text().splitlines()
+    src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free |r| (seeds "
+           f"{', '.join(map(str, seeds))})")
+    for test, (nu, J) in values.items():
+        header = f"[system{system}.tests.{test}]"
+        i = lines.index(header)
+        j = i + 1
+        while j < len(lines) and not lines[j].startswith("["):
+            j += 1
+        body = [ln for ln in lines[i + 1:j] if not re.match(r"(nu|J) = ", ln)]
+        while body and not body[-1].strip():
+            body.pop()
+        unit = UNITS[system][test]
+        body += [f'nu = {{ value = {nu:.6g}, unit = "{unit}", source = "{src}" }}',
+                 f'J = {{ value = {J:.6g}, unit = "{unit} (CUSUM sum)", source = '
+                 f'"ecu-diag calibrate: {MARGIN:g} x the largest fault-free T" }}', ""]
+        lines[i + 1:j] = body
+    path.write_text("\n".join(lines) + "\n")

@@ -1,0 +1,144 @@
+"""Evaluate diagnosis systems on the paper's scenarios (spec 4.5): every (system,
+scenario, seed) as a closed loop through the real frame path, in parallel, then
+report.json, report.md and figures like the spec's Figures 4.7-4.9."""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ecu_diag.isolation import names
+from evaluation.loop import Trace, run_loop
+from evaluation.scenarios import SYSTEM_NOISE
+from plant_sim.scenario import Scenario, load_scenario
+
+EVALUATION_SEEDS = tuple(range(1, 11))
+SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"]}
+
+# What the spec reports (4.5): detection / isolation after the fault at 400 s
+SPEC = {
+    1: {"fault_free": "no alarm", "f_em_ki": "isolated in 2 s", "f_em_R": "isolated in 3 s",
+        "f_pe": "isolated in 3 s", "f_batt_sc": "isolated in 3 s",
+        "f_U_em_sens": "detected < 0.1 s, isolated in 3 s"},
+}
+
+
+def jobs(systems, scenario_dir: Path, seeds) -> list[tuple[int, Path, int]]:
+    out = []
+    for system in systems:
+        for path in sorted(scenario_dir.glob("*.toml")):
+            sc = load_scenario(path)
+            fault = sc.faults[0].name if sc.faults else None
+            if fault is None or fault in SYSTEM_FAULTS[system]:
+                out += [(system, path, seed) for seed in seeds]
+    return out
+
+
+def _scenario(path: Path, system: int, seed: int) -> Scenario:
+    sc = load_scenario(path)
+    noise = {**SYSTEM_NOISE[system], **sc.noise}
+    return replace(sc, seed=seed, noise=noise)
+
+
+def run_job(job) -> dict:
+    system, path, seed = job
+    sc = _scenario(path, system, seed)
+    tr = run_loop(sc, system)
+    return {"row": summarize(tr, sc, system), "trace": tr}
+
+
+def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
+    t = tr.tick * tr.dt
+    fault = sc.faults[0] if sc.faults else None
+    alarm = tr.alarm.any(axis=1)
+    t_f = fault.start_s if fault else None
+    if fault:
+        after = np.flatnonzero(alarm & (t >= t_f - 1e-9))
+        detection = float(t[after[0]]) if len(after) else None
+        target = 1 << tr.faults.index(fault.name)
+        wrong = np.flatnonzero(tr.candidates != target)
+        first_ok = wrong[-1] + 1 if len(wrong) else 0
+        isolation = float(t[first_ok]) if first_ok < len(t) and t[first_ok] >= t_f - 1e-9 else None
+        false_alarm = bool(alarm[t < t_f - 1e-9].any())
+    else:
+        detection = isolation = None
+        false_alarm = bool(alarm.any())
+    return {"system": system, "scenario": sc.name, "fault": fault.name if fault else None,
+            "seed": sc.seed, "fault_time_s": t_f, "detection_time_s": detection,
+            "isolation_time_s": isolation, "final_candidates": names(int(tr.candidates[-1]), tr.faults),
+            "false_alarm": false_alarm,
+            "activation": {n: round(float(tr.valid[:, k].mean()), 4)
+                           for k, n in enumerate(tr.test_names)},
+            "dtcs": [{"name": d["name"], "events": d["events"][:3]} for d in tr.dtcs]}
+
+
+def evaluate(systems, scenario_dir: Path, seeds, report_dir: Path, progress=None,
+             workers: int = 2) -> list[dict]:
+    report_dir.mkdir(parents=True, exist_ok=True)
+    todo = jobs(systems, scenario_dir, seeds)
+    rows, figures = [], {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for i, res in enumerate(pool.map(run_job, todo)):
+            row = res["row"]
+            rows.append(row)
+            key = (row["system"], row["scenario"])
+            if key not in figures:                    # one figure per scenario: first seed
+                figures[key] = res["trace"]
+            if progress:
+                progress(i + 1, len(todo))
+    (report_dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
+    from evaluation.figures import plot_trace
+    for (system, scenario), tr in figures.items():
+        plot_trace(tr, report_dir / f"system{system}_{scenario}.png",
+                   f"System {system}, {scenario}")
+    (report_dir / "report.md").write_text(markdown(rows, sorted(figures)))
+    return rows
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None]
+    return float(np.median(xs)) if xs else None
+
+
+def markdown(rows: list[dict], figures) -> str:
+    out = ["# Evaluation of the diagnosis systems", "",
+           "Each row: all seeds of one scenario. Delays are from the fault at 400 s; "
+           "'isolated' means the candidate set is exactly the true fault from then to the end.", ""]
+    for system in sorted({r["system"] for r in rows}):
+        out += [f"## System {system}", "",
+                "| scenario | false alarm | detected | median detection delay | isolated | "
+                "median isolation delay | spec |", "| --- | --- | --- | --- | --- | --- | --- |"]
+        for scen in sorted({r["scenario"] for r in rows if r["system"] == system}):
+            rs = [r for r in rows if r["system"] == system and r["scenario"] == scen]
+            n = len(rs)
+            fa = sum(r["false_alarm"] for r in rs)
+            if rs[0]["fault"]:
+                det = [r["detection_time_s"] - r["fault_time_s"] if r["detection_time_s"] is not None
+                       else None for r in rs]
+                iso = [r["isolation_time_s"] - r["fault_time_s"] if r["isolation_time_s"] is not None
+                       else None for r in rs]
+                md, mi = _median(det), _median(iso)
+                cells = [f"{sum(d is not None for d in det)}/{n}",
+                         f"{md:.2f} s" if md is not None else "-",
+                         f"{sum(i is not None for i in iso)}/{n}",
+                         f"{mi:.2f} s" if mi is not None else "-"]
+            else:
+                cells = ["-", "-", "-", "-"]
+            out.append(f"| {scen} | {fa}/{n} | " + " | ".join(cells)
+                       + f" | {SPEC.get(system, {}).get(scen, '')} |")
+        act = {}
+        for r in rows:
+            if r["system"] == system:
+                for k, v in r["activation"].items():
+                    act.setdefault(k, []).append(v)
+        out += ["", "Activation (fraction of ticks each test is valid, mean over runs): "
+                + ", ".join(f"{k} {np.mean(v):.2f}" for k, v in act.items()), ""]
+        for s, scen in figures:
+            if s == system:
+                out.append(f"![System {system}, {scen}](system{system}_{scen}.png)")
+        out.append("")
+    return "\n".join(out) + "\n"
