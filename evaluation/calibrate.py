@@ -24,7 +24,8 @@ from evaluation.progress import ProgressBar
 CALIBRATION_SEEDS = (1001, 1002, 1003, 1004, 1005)
 QUANTILE = 0.99
 MARGIN = 2.0
-UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"}}
+UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"},
+         2: {"T1": "V", "T2": "A", "T3": "N m", "T4": "N m"}}
 
 
 def _residuals(args):

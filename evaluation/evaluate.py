@@ -17,13 +17,19 @@ from evaluation.scenarios import SYSTEM_NOISE
 from plant_sim.scenario import Scenario, load_scenario
 
 EVALUATION_SEEDS = tuple(range(1, 11))
-SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"]}
+SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
+                 2: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"]}
 
 # What the spec reports (4.5): detection / isolation after the fault at 400 s
 SPEC = {
     1: {"fault_free": "no alarm", "f_em_ki": "isolated in 2 s", "f_em_R": "isolated in 3 s",
         "f_pe": "isolated in 3 s", "f_batt_sc": "isolated in 3 s",
         "f_U_em_sens": "detected < 0.1 s, isolated in 3 s"},
+    2: {"fault_free": "no alarm", "f_em_ki": "detected and isolated after about 350 s",
+        "f_em_R": "detected in a few s, isolated after about 150 s",
+        "f_pe": "detected at once, isolated after about 80 s",
+        "f_batt_sc": "detected in a few s, isolated after almost 300 s",
+        "f_U_em_sens": "detected fast, isolated after 350 s"},
 }
 
 

@@ -11,5 +11,8 @@ def create(system: int, calibration: dict, signal_message: dict[str, str], dt: f
     if system == 1:
         from ecu_diag.systems.system1 import System1
         return System1(calibration, signal_message, dt)
+    if system == 2:
+        from ecu_diag.systems.system2 import System2
+        return System2(calibration, signal_message, dt)
     raise SystemNotBuilt(f"--system {system}: diagnosis system {system} is not in this release yet; "
-                         "available: 1")
+                         "available: 1, 2")

@@ -1,0 +1,88 @@
+"""Diagnosis system 2 (spec 4.4.2, 4.5.2): sensors w_ice, w_gb, I_batt, I_em, U_em.
+
+T1  r = U_em_control - U_em_sens                                      (f_pe, f_U_em_sens)
+T2  r = I_batt_sens - I_batt, as System 1's T3                        (f_em_R, f_batt_sc)
+T3  the wheel-torque balance (4.2) with T_em from (2.3) on U_filt = 1/(0.1 s + 1)
+    U_em_control and w_em = u_em u_gb w_gb_sens, T_ice from the fuel command and
+    w_ice_sens; filtered by (4.3)-(4.6), alpha = 0.1                  (f_em_ki, f_em_R, f_pe)
+T4  the same balance with T_em = k_i I_em, I_em = I_batt_sens U_batt / |U_filt|,
+    U_filt = 1/(0.1 s + 1) U_em_sens, U_batt = n U_oc(SoC) - n R_i I_batt_sens;
+    not valid when |U_filt| < 1 V                                     (f_em_ki, f_batt_sc, f_U_em_sens)
+T3 and T4 are valid with a gear selected and the clutch engaged from 3 s after
+engagement, re-initialised by (4.7), and their CUSUM waits 10 s more.
+State: filters [V], residual states x [N m], engaged-tick counter, w_gb low-pass
+[rad/s], fuel used [kg] (for the mass), CUSUM quantities.
+"""
+
+from __future__ import annotations
+
+from ecu_diag.driveline import Driveline, ResidualFilter, Validity
+from ecu_diag.systems.base import DiagnosisSystem
+from ecu_diag.truck_model import battery_current, filter_gain, interp
+
+
+class System2(DiagnosisSystem):
+    number = 2
+    reads = {
+        "T1": ("U_em_control", "U_em"),
+        "T2": ("I_em", "w_gb", "gear", "I_batt", "SoC_est"),
+        "T3": ("w_gb", "w_ice", "gear", "clutch", "U_em_control", "ice_controller",
+               "T_brake_control"),
+        "T4": ("w_gb", "w_ice", "gear", "clutch", "U_em", "I_batt", "SoC_est", "ice_controller",
+               "T_brake_control"),
+    }
+
+    def __init__(self, calibration, signal_message, dt):
+        super().__init__(calibration, signal_message, dt)
+        m, sc = self.model, calibration[f"system{self.number}"]
+        self.k_i, self.k_a, self.R = m["k_i"], m["k_a"], m["R_em"]
+        self.u_em, self.ratios = m["u_em"], m["ratios"]
+        self.n, self.R_pack = m["n_cells"], m["n_cells"] * m["R_i"]
+        self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
+        self.aU = filter_gain(dt, m["tau_U"])
+        self.dl = Driveline(m)
+        self.rf = ResidualFilter(sc["alpha"], dt)
+        self.validity = Validity(dt, sc["engaged_delay_s"], sc["cusum_holdoff_s"])
+        self.a_lp = filter_gain(dt, sc["reinit_tau_s"])
+        self.U_filt_min = sc["U_filt_min"]
+
+    def init_residual_state(self) -> dict:
+        return {"Uf_c": None, "Uf_s": None, "x3": 0.0, "x4": 0.0, "engaged": 0,
+                "w_lp": 0.0, "fuel": 0.0}
+
+    def residuals(self, s, x):
+        if s["Uf_c"] is None:
+            s["Uf_c"], s["Uf_s"], s["w_lp"] = x["U_em_control"], x["U_em"], x["w_gb"]
+        s["Uf_c"] += self.aU * (x["U_em_control"] - s["Uf_c"])
+        s["Uf_s"] += self.aU * (x["U_em"] - s["Uf_s"])
+        s["w_lp"] += self.a_lp * (x["w_gb"] - s["w_lp"])        # for (4.7), always running
+        gear = int(round(x["gear"]))
+        in_gear = 1 <= gear <= len(self.ratios)
+        u_gb = self.ratios[gear - 1] if in_gear else 0.0
+        w_gb, w_em = x["w_gb"], self.u_em * u_gb * x["w_gb"]
+        E_oc = self.n * interp(x["SoC_est"], self.soc_tab, self.uoc_tab)
+        s["fuel"] += self.dl.fuel_rate(x["ice_controller"], x["w_ice"]) * self.dt
+        m = self.dl.m0 - s["fuel"]
+
+        r1 = x["U_em_control"] - x["U_em"]
+        U_f2 = x["I_em"] * self.R + w_em * self.k_a
+        r2 = x["I_batt"] - battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min)
+
+        s["engaged"], model_ok, start, update = self.validity.step(
+            s["engaged"], in_gear and x["clutch"] >= 0.5)
+        r3 = r4 = 0.0
+        ok4 = abs(s["Uf_s"]) >= self.U_filt_min
+        if model_ok:
+            a = self.dl.a(gear, m)
+            if start:
+                s["x3"] = s["x4"] = self.rf.init(a, s["w_lp"])
+            T_ice = self.dl.T_ice(x["ice_controller"], x["w_ice"])
+            T_em3 = (s["Uf_c"] * self.k_i - w_em * self.k_a * self.k_i) / self.R
+            b3 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em3, x["T_brake_control"])
+            s["x3"], r3 = self.rf.step(s["x3"], a, b3, w_gb)
+            U_b = E_oc - self.R_pack * x["I_batt"]
+            Uf = abs(s["Uf_s"]) if ok4 else 1.0      # 1 V instead of |U_filt| below 1 V
+            T_em4 = self.k_i * x["I_batt"] * U_b / Uf
+            b4 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em4, x["T_brake_control"])
+            s["x4"], r4 = self.rf.step(s["x4"], a, b4, w_gb)
+        return [r1, r2, r3, r4], [True, in_gear, update, update and ok4]
