@@ -69,17 +69,22 @@ def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
         wrong = np.flatnonzero(tr.candidates != target)
         first_ok = wrong[-1] + 1 if len(wrong) else 0
         isolation = float(t[first_ok]) if first_ok < len(t) and t[first_ok] >= t_f - 1e-9 else None
+        hit = np.flatnonzero((tr.candidates == target) & (t >= t_f - 1e-9))
+        first_isolation = float(t[hit[0]]) if len(hit) else None
         false_alarm = bool(alarm[t < t_f - 1e-9].any())
     else:
-        detection = isolation = None
+        detection = isolation = first_isolation = None
         false_alarm = bool(alarm.any())
+    confirmed = [{"dtc": d["name"], "time_s": e["time_s"]} for d in tr.dtcs
+                 for e in d["events"] if e["event"] == "confirmed"]
     return {"system": system, "scenario": sc.name, "fault": fault.name if fault else None,
             "seed": sc.seed, "fault_time_s": t_f, "detection_time_s": detection,
-            "isolation_time_s": isolation, "final_candidates": names(int(tr.candidates[-1]), tr.faults),
+            "isolation_time_s": isolation, "first_isolation_time_s": first_isolation,
+            "final_candidates": names(int(tr.candidates[-1]), tr.faults),
             "false_alarm": false_alarm,
             "activation": {n: round(float(tr.valid[:, k].mean()), 4)
                            for k, n in enumerate(tr.test_names)},
-            "dtcs": [{"name": d["name"], "events": d["events"][:3]} for d in tr.dtcs]}
+            "confirmed_dtcs": confirmed}
 
 
 def evaluate(systems, scenario_dir: Path, seeds, report_dir: Path, progress=None,
@@ -112,28 +117,31 @@ def _median(xs):
 
 def markdown(rows: list[dict], figures) -> str:
     out = ["# Evaluation of the diagnosis systems", "",
-           "Each row: all seeds of one scenario. Delays are from the fault at 400 s; "
-           "'isolated' means the candidate set is exactly the true fault from then to the end.", ""]
+           "Each row: all seeds of one scenario. Delays are from the fault at 400 s. 'First "
+           "isolated': the candidate set is exactly the true fault for the first time; 'isolated "
+           "to the end': it is so from then to the end of the cycle. Confirmed DTCs: every DTC "
+           "the ECU confirmed in any seed's run.", ""]
     for system in sorted({r["system"] for r in rows}):
         out += [f"## System {system}", "",
-                "| scenario | false alarm | detected | median detection delay | isolated | "
-                "median isolation delay | spec |", "| --- | --- | --- | --- | --- | --- | --- |"]
+                "| scenario | false alarm | detected | median detection delay | first isolated | "
+                "median first isolation delay | isolated to the end | median delay | "
+                "confirmed DTCs | spec |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for scen in sorted({r["scenario"] for r in rows if r["system"] == system}):
             rs = [r for r in rows if r["system"] == system and r["scenario"] == scen]
             n = len(rs)
             fa = sum(r["false_alarm"] for r in rs)
             if rs[0]["fault"]:
-                det = [r["detection_time_s"] - r["fault_time_s"] if r["detection_time_s"] is not None
-                       else None for r in rs]
-                iso = [r["isolation_time_s"] - r["fault_time_s"] if r["isolation_time_s"] is not None
-                       else None for r in rs]
-                md, mi = _median(det), _median(iso)
-                cells = [f"{sum(d is not None for d in det)}/{n}",
-                         f"{md:.2f} s" if md is not None else "-",
-                         f"{sum(i is not None for i in iso)}/{n}",
-                         f"{mi:.2f} s" if mi is not None else "-"]
+                cells = []
+                for key in ("detection_time_s", "first_isolation_time_s", "isolation_time_s"):
+                    d = [r[key] - r["fault_time_s"] if r[key] is not None else None for r in rs]
+                    med = _median(d)
+                    cells += [f"{sum(x is not None for x in d)}/{n}",
+                              f"{med:.2f} s" if med is not None else "-"]
             else:
-                cells = ["-", "-", "-", "-"]
+                cells = ["-"] * 6
+            dtcs = sorted({c["dtc"] for r in rs for c in r["confirmed_dtcs"]})
+            cells.append(", ".join(dtcs) or "none")
             out.append(f"| {scen} | {fa}/{n} | " + " | ".join(cells)
                        + f" | {SPEC.get(system, {}).get(scen, '')} |")
         act = {}

@@ -55,14 +55,15 @@ class Pacer:
         self.worst_s = 0.0
 
     def wait(self, k: int) -> None:
+        """Return at tick k's due time; lateness is measured after any sleep."""
         now = time.perf_counter()
         if self.t0 is None:
             self.t0 = now
         due = self.t0 + k * self.dt
         if now < due:
             time.sleep(due - now)
-        else:
-            lateness = now - due
-            self.worst_s = max(self.worst_s, lateness)
-            if lateness > self.late_s:
-                self.misses += 1
+            now = time.perf_counter()
+        lateness = now - due
+        self.worst_s = max(self.worst_s, lateness)
+        if lateness > self.late_s:
+            self.misses += 1
