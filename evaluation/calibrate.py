@@ -25,7 +25,8 @@ CALIBRATION_SEEDS = (1001, 1002, 1003, 1004, 1005)
 QUANTILE = 0.99
 MARGIN = 2.0
 UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"},
-         2: {"T1": "V", "T2": "A", "T3": "N m", "T4": "N m"}}
+         2: {"T1": "V", "T2": "A", "T3": "N m", "T4": "N m"},
+         3: {"T1": "V", "T2": "V", "T3": "N m", "T4": "N m", "T5": "N m", "T6": "N m"}}
 
 
 def _residuals(args):

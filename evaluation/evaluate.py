@@ -18,7 +18,9 @@ from plant_sim.scenario import Scenario, load_scenario
 
 EVALUATION_SEEDS = tuple(range(1, 11))
 SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
-                 2: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"]}
+                 2: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
+                 3: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_batt_sens_a",
+                     "f_U_batt_sens_b", "f_w_gb_sens"]}
 
 # What the spec reports (4.5): detection / isolation after the fault at 400 s
 SPEC = {
@@ -30,6 +32,11 @@ SPEC = {
         "f_pe": "detected at once, isolated after about 80 s",
         "f_batt_sc": "detected in a few s, isolated after almost 300 s",
         "f_U_em_sens": "detected fast, isolated after 350 s"},
+    3: {"fault_free": "no alarm", "f_em_ki": "detected after > 300 s, not separated from f_w_gb_sens",
+        "f_em_R": "detected in a few s, hard to separate from f_w_gb_sens",
+        "f_pe": "detected fast, isolated for some time", "f_batt_sc": "isolated in < 100 s",
+        "f_U_batt_sens_a": "detected fast, isolated after > 100 s",
+        "f_U_batt_sens_b": "isolated in a few s", "f_w_gb_sens": "detected in < 100 s"},
 }
 
 

@@ -14,5 +14,7 @@ def create(system: int, calibration: dict, signal_message: dict[str, str], dt: f
     if system == 2:
         from ecu_diag.systems.system2 import System2
         return System2(calibration, signal_message, dt)
-    raise SystemNotBuilt(f"--system {system}: diagnosis system {system} is not in this release yet; "
-                         "available: 1, 2")
+    if system == 3:
+        from ecu_diag.systems.system3 import System3
+        return System3(calibration, signal_message, dt)
+    raise SystemNotBuilt(f"--system {system}: no diagnosis system {system}; available: 1, 2, 3")

@@ -1,0 +1,126 @@
+"""Diagnosis system 3 (spec 4.4.3, 4.5.3): sensors w_gb, U_batt_a, U_batt_b.
+
+T1  r = U_batt_sens_a - U_batt_sens_b                          (f_U_batt_sens_a, _b)
+T2  r = U_batt - U_batt_sens_b, U_batt = n U_oc(SoC) - n R_i I_batt with I_batt =
+    I_em |U_filt| / U_batt_sens_b, I_em = (U_filt - w_em k_a) / R_em, U_filt the 0.1 s
+    filter of U_em_control, w_em = u_em u_gb w_gb_sens         (f_em_R, f_pe, f_batt_sc, f_w_gb_sens, _b)
+T3  (4.2) with T_em from (2.3), T_ice from the fuel command at w_ice = u_gb w_gb
+                                                               (f_em_ki, f_em_R, f_pe, f_w_gb_sens)
+T4  (4.2) with T_em = k_i I_em, I_em the four roots of (4.8) from I_batt U_batt,
+    I_batt = (U_oc - U_batt / n) / R_i, U_batt = U_batt_sens_a; each root's residual
+    filtered by (4.3)-(4.6), the smallest valid one chosen (a root with a negative
+    discriminant is not valid)                                 (f_em_ki, f_em_R, f_batt_sc, f_w_gb_sens, _a)
+T5  (4.2) with T_em = k_i I_batt U_batt / |U_filt|, I_batt = (n U_oc - U_batt)/(n R_i),
+    U_batt = U_batt_sens_b; not valid when |U_filt| < 1 V      (f_em_ki, f_pe, f_batt_sc, f_w_gb_sens, _b)
+T6  (4.2) with the shaft speed from the EM, w_em = (U_filt - I_em R_em) / k_a, I_em as
+    in T5, w_gb = w_em / (u_em u_gb), and its derivative through the same transformation;
+    not valid when |U_filt| < 1 V                              (f_em_ki, f_em_R, f_pe, f_batt_sc, _b)
+T2-T6 are valid with a gear selected and the clutch engaged from 3 s after
+engagement; the dynamic T3-T6 are re-initialised by (4.7) and their CUSUM waits 10 s
+more. SoC is the bus's SoC_est (the previous-sample I_batt of the spec is not needed).
+State: one filter [V], residual states x (T4: four) [N m], counters, low-passes, fuel.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ecu_diag.driveline import Driveline, ResidualFilter, Validity
+from ecu_diag.systems.base import DiagnosisSystem
+from ecu_diag.truck_model import filter_gain, interp
+
+
+class System3(DiagnosisSystem):
+    number = 3
+    _common = ("w_gb", "gear", "clutch", "U_em_control", "ice_controller", "T_brake_control",
+               "SoC_est")
+    reads = {
+        "T1": ("U_batt_a", "U_batt_b"),
+        "T2": ("w_gb", "gear", "clutch", "U_em_control", "U_batt_b", "SoC_est"),
+        "T3": _common,
+        "T4": _common + ("U_batt_a",),
+        "T5": _common + ("U_batt_b",),
+        "T6": _common + ("U_batt_b",),
+    }
+
+    def __init__(self, calibration, signal_message, dt):
+        super().__init__(calibration, signal_message, dt)
+        m, sc = self.model, calibration[f"system{self.number}"]
+        self.k_i, self.k_a, self.R = m["k_i"], m["k_a"], m["R_em"]
+        self.u_em, self.ratios = m["u_em"], m["ratios"]
+        self.n, self.R_i = m["n_cells"], m["R_i"]
+        self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
+        self.aU = filter_gain(dt, m["tau_U"])
+        self.dl = Driveline(m)
+        self.rf = ResidualFilter(sc["alpha"], dt)
+        self.validity = Validity(dt, sc["engaged_delay_s"], sc["cusum_holdoff_s"])
+        self.a_lp = filter_gain(dt, sc["reinit_tau_s"])
+        self.U_filt_min = sc["U_filt_min"]
+
+    def init_residual_state(self) -> dict:
+        return {"Uf": None, "x3": 0.0, "x4": [0.0] * 4, "x5": 0.0, "x6": 0.0, "engaged": 0,
+                "w_lp": 0.0, "fuel": 0.0}
+
+    def residuals(self, s, x):
+        if s["Uf"] is None:
+            s["Uf"], s["w_lp"] = x["U_em_control"], x["w_gb"]
+        s["Uf"] += self.aU * (x["U_em_control"] - s["Uf"])
+        Uf = s["Uf"]
+        s["w_lp"] += self.a_lp * (x["w_gb"] - s["w_lp"])
+        gear = int(round(x["gear"]))
+        in_gear = 1 <= gear <= len(self.ratios)
+        u_gb = self.ratios[gear - 1] if in_gear else 0.0
+        w_gb = x["w_gb"]
+        w_em = self.u_em * u_gb * w_gb
+        U_oc = interp(x["SoC_est"], self.soc_tab, self.uoc_tab)
+        Ua, Ub = x["U_batt_a"], x["U_batt_b"]
+        k_i, k_a, R = self.k_i, self.k_a, self.R
+        s["engaged"], model_ok, start, update = self.validity.step(
+            s["engaged"], in_gear and x["clutch"] >= 0.5)
+        uf_ok = abs(Uf) >= self.U_filt_min
+
+        r1 = Ua - Ub
+        I_em2 = (Uf - w_em * k_a) / R
+        I_b2 = I_em2 * abs(Uf) / max(self.U_min, Ub)
+        r2 = self.n * U_oc - self.n * self.R_i * I_b2 - Ub
+        r3 = r4 = r5 = r6 = 0.0
+        ok4 = False
+        if model_ok:
+            s["fuel"] += self.dl.fuel_rate(x["ice_controller"], u_gb * w_gb) * self.dt
+            m = self.dl.m0 - s["fuel"]
+            a = self.dl.a(gear, m)
+            I_b = (self.n * U_oc - Ub) / (self.n * self.R_i)        # from U_batt_sens_b
+            Uf_div = abs(Uf) if uf_ok else 1.0
+            I_em5 = I_b * Ub / Uf_div
+            w6 = (Uf - I_em5 * R) / k_a / (self.u_em * u_gb)        # w_gb from the EM
+            if start:
+                s["x3"] = s["x5"] = self.rf.init(a, s["w_lp"])
+                s["x4"] = [s["x3"]] * 4
+                s["x6"] = self.rf.init(a, w6)       # the model's speed, not a sensor's
+            w_ice = u_gb * w_gb
+            T_ice = self.dl.T_ice(x["ice_controller"], w_ice)
+            brake = x["T_brake_control"]
+
+            def b(T_em, wg=w_gb, wi=w_ice, Ti=T_ice):
+                return self.dl.b(gear, m, wg, wi, Ti, T_em, brake)
+            s["x3"], r3 = self.rf.step(s["x3"], a, b(k_i * (Uf - w_em * k_a) / R), w_gb)
+            # T4: the four roots of (4.8), each filtered, the smallest valid one chosen
+            P = ((U_oc - Ua / self.n) / self.R_i) * Ua / R
+            h = w_em * k_a / (2.0 * R)
+            best = None
+            for j, (s1, s2) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+                disc = h * h + s2 * P
+                if disc < 0.0:
+                    s["x4"][j], _ = self.rf.step(s["x4"][j], a, b(0.0), w_gb)   # not valid
+                    continue
+                I_em = -h + s1 * math.sqrt(disc)
+                s["x4"][j], rj = self.rf.step(s["x4"][j], a, b(k_i * I_em), w_gb)
+                if best is None or abs(rj) < abs(best):
+                    best = rj
+            ok4 = best is not None
+            r4 = best if ok4 else 0.0
+            s["x5"], r5 = self.rf.step(s["x5"], a, b(k_i * I_em5), w_gb)
+            T_ice6 = self.dl.T_ice(x["ice_controller"], u_gb * w6)
+            s["x6"], r6 = self.rf.step(s["x6"], a, b(k_i * I_em5, w6, u_gb * w6, T_ice6), w6)
+        return ([r1, r2, r3, r4, r5, r6],
+                [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok])
