@@ -44,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("evaluate", help="run scenarios through plant, bus and ECU for each "
                         "system and seed, in parallel, and write report.json, report.md, figures")
     ev.add_argument("--systems", type=int, nargs="+", choices=(1, 2, 3), required=True)
-    ev.add_argument("--scenarios", type=Path, required=True, help="folder of scenario files")
+    ev.add_argument("--scenarios", type=Path, nargs="+", required=True,
+                    help="scenario files, or folders of them")
     ev.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default 1..10)")
     ev.add_argument("--report", type=Path, required=True, metavar="DIR")
     ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
@@ -56,10 +57,11 @@ def _evaluate(args) -> int:
     from evaluation.progress import ProgressBar
     for system in args.systems:
         if system not in SYSTEM_FAULTS:
-            raise ValueError(f"--systems: diagnosis system {system} is not in this release yet; "
+            raise ValueError(f"--systems: no diagnosis system {system}; "
                              f"available: {', '.join(map(str, SYSTEM_FAULTS))}")
-    if not args.scenarios.is_dir():
-        raise ValueError(f"--scenarios: {args.scenarios} is not a folder of scenario files")
+    for p in args.scenarios:
+        if not p.exists():
+            raise ValueError(f"--scenarios: {p}: no such file or folder")
     seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
     rows = evaluate(args.systems, args.scenarios, seeds, args.report,
                     ProgressBar("evaluation runs"), args.workers)

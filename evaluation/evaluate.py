@@ -40,10 +40,18 @@ SPEC = {
 }
 
 
-def jobs(systems, scenario_dir: Path, seeds) -> list[tuple[int, Path, int]]:
+def scenario_files(paths) -> list[Path]:
+    """Scenario files from folders (every *.toml in them) and files."""
+    out = []
+    for p in map(Path, paths):
+        out += sorted(p.glob("*.toml")) if p.is_dir() else [p]
+    return out
+
+
+def jobs(systems, scenarios, seeds) -> list[tuple[int, Path, int]]:
     out = []
     for system in systems:
-        for path in sorted(scenario_dir.glob("*.toml")):
+        for path in scenario_files(scenarios):
             sc = load_scenario(path)
             fault = sc.faults[0].name if sc.faults else None
             if fault is None or fault in SYSTEM_FAULTS[system]:
@@ -94,10 +102,10 @@ def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
             "confirmed_dtcs": confirmed}
 
 
-def evaluate(systems, scenario_dir: Path, seeds, report_dir: Path, progress=None,
+def evaluate(systems, scenarios, seeds, report_dir: Path, progress=None,
              workers: int = 2) -> list[dict]:
     report_dir.mkdir(parents=True, exist_ok=True)
-    todo = jobs(systems, scenario_dir, seeds)
+    todo = jobs(systems, scenarios, seeds)
     rows, figures = [], {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for i, res in enumerate(pool.map(run_job, todo)):
