@@ -7,6 +7,7 @@ alarms, and the candidates from the decision structure in the calibration.
 
 from __future__ import annotations
 
+from ecu_diag.calibration import CalibrationError
 from ecu_diag.cusum import cusum_step
 from ecu_diag.diagnoser import Outputs
 from ecu_diag.isolation import candidates, fault_masks
@@ -26,8 +27,12 @@ class DiagnosisSystem:
         self.structure = {t: tests[t]["faults"] for t in self.test_names}
         self.masks = fault_masks(self.faults, self.structure, self.test_names)
         self.all_faults = (1 << len(self.faults)) - 1
-        self.nu = [float(tests[t].get("nu", 0.0)) for t in self.test_names]
-        self.J = [float(tests[t].get("J", 1.0)) for t in self.test_names]
+        missing = [t for t in self.test_names if "nu" not in tests[t] or "J" not in tests[t]]
+        if missing:
+            raise CalibrationError(f"calibration: system{self.number} tests {', '.join(missing)} "
+                                   f"have no nu and J; run ecu-diag calibrate --system {self.number}")
+        self.nu = [float(tests[t]["nu"]) for t in self.test_names]
+        self.J = [float(tests[t]["J"]) for t in self.test_names]
         self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
         self.model = calibration["model"]
         self.dt = dt

@@ -1,0 +1,50 @@
+"""Diagnosis systems 2 and 3 through the real frame path (short runs; the whole-cycle
+figures come from ecu-diag evaluate, README)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evaluation.loop import run_loop
+from evaluation.scenarios import SYSTEM_NOISE
+from plant_sim.scenario import build
+
+
+def _trace(system, fault=None, magnitude=None, duration=80.0, seed=2):
+    raw = {"cycle": "ftp75", "seed": seed, "duration_s": duration, "noise": SYSTEM_NOISE[system]}
+    if fault:
+        raw["faults"] = [{"name": fault, "start_s": 40.0, "magnitude": magnitude}]
+    return run_loop(build("test", raw), system)
+
+
+@pytest.mark.parametrize("system", [2, 3])
+def test_dynamic_tests_wait_3_s_after_engagement_and_10_s_more_for_the_cusum(system):
+    tr = _trace(system)
+    assert not tr.alarm.any()
+    k = tr.test_names.index("T3")
+    valid = tr.valid[:, k]
+    assert valid.any()
+    start = np.flatnonzero(valid)[0]
+    # nothing valid before 13 s of continuous engagement: at 80 Hz at least 1040 ticks in
+    assert start >= 1040
+
+
+def test_system2_power_electronics_fault_alarms_test_1_at_once():
+    tr = _trace(2, "f_pe", 0.5)
+    t = tr.tick * tr.dt
+    k = tr.test_names.index("T1")
+    first = t[np.flatnonzero(tr.alarm[:, k])[0]]
+    assert 40.0 <= first < 41.0
+    assert not tr.alarm[t < 40.0].any()
+
+
+def test_system3_voltage_sensor_fault_alarms_test_1_at_once():
+    tr = _trace(3, "f_U_batt_sens_a", 20.0)
+    t = tr.tick * tr.dt
+    k = tr.test_names.index("T1")
+    first = t[np.flatnonzero(tr.alarm[:, k])[0]]
+    assert 40.0 <= first < 41.0
+    cand = tr.candidates[np.searchsorted(t, 41.0)]
+    assert cand and cand & ~((1 << tr.faults.index("f_U_batt_sens_a")) |
+                             (1 << tr.faults.index("f_U_batt_sens_b"))) == 0
