@@ -27,23 +27,27 @@ def _wait(p, timeout):
 @pytest.fixture(scope="module")
 def accelerated(tmp_path_factory):
     out = tmp_path_factory.mktemp("loop")
+    scenario = out / "pe.toml"          # a power-electronics fault that System 1 isolates
+    scenario.write_text('cycle = "ftp75"\nduration_s = 60\nseed = 5\n[[faults]]\n'
+                        'name = "f_pe"\nstart_s = 30.0\nmagnitude = 0.5\n')
     with ClosedLoop(out, system=1) as loop:
         loop.start_hub()
         ecu = loop.start_ecu(out / "ecu.json", idle_s=1.5)
         time.sleep(0.5)
-        plant = loop.run_plant(["--cycle", "ftp75", "--duration", "60", "--quiet", "--seed", "5",
-                                "--log", str(out / "plant.log")], out / "plant.json")
+        plant = loop.run_plant([str(scenario), "--quiet", "--log", str(out / "plant.log")],
+                               out / "plant.json")
         assert _wait(plant, 120) == 0
         assert _wait(ecu, 60) == 0
     return out
 
 
-def test_ecu_diagnoses_every_tick_over_the_hub(accelerated):
+def test_ecu_diagnoses_every_tick_over_the_hub_and_sets_the_faults_dtc(accelerated):
     r = json.loads((accelerated / "ecu.json").read_text())
     assert r["ticks"] == 60 * 80 + 1 and r["first_tick"] == 0
     assert all(r["health"][k] == 0 for k in ("unknown_id", "bad_dlc", "bad_crc", "bad_counter",
                                              "out_of_range", "timeouts"))
-    assert r["dtcs"] == []
+    (dtc,) = r["dtcs"]
+    assert dtc["name"] == "f_pe" and 30.0 < dtc["events"][0]["time_s"] < 35.0
 
 
 def test_hub_log_has_every_frame_in_order_and_replay_regenerates_the_ecu_frames(accelerated):
@@ -59,6 +63,8 @@ def test_hub_log_has_every_frame_in_order_and_replay_regenerates_the_ecu_frames(
     replayed = json.loads(rep.read_text())
     assert replayed["replay"]["equal"] is True and replayed["replay"]["logged_ecu_frames"] > 500
     live = json.loads((accelerated / "ecu.json").read_text())
+    # the same DTCs at the same ticks, and everything else but the run's own fields
+    assert live["dtcs"] == replayed["dtcs"] and live["dtcs"]
     assert {k: v for k, v in live.items() if k not in RUN_FIELDS} == \
         {k: v for k, v in replayed.items() if k not in RUN_FIELDS | {"replay"}}
 
