@@ -24,6 +24,7 @@ class Tick:
     values: dict[str, float]      # latest accepted value of every plant signal
     fresh: frozenset[str]         # messages received in this tick
     timed_out: frozenset[str]     # messages older than the timeout
+    outage_from: int | None = None  # set after a gap of whole ticks: when it timed out
 
 
 class Com:
@@ -37,7 +38,11 @@ class Com:
         self.refused = dict.fromkeys(REFUSALS, 0)
         self.timeouts = 0
         self.ticks = 0
-        self.values: dict[str, float] = {}
+        # every plant signal starts at 0; a message never received is timed out, so its
+        # zeros are never used
+        self.values: dict[str, float] = {s.name: 0.0 for m in self.messages for s in m.signals
+                                         if s.name not in ("crc", "alive_counter", "tick")}
+        self.outages = 0
         self.last_seen: dict[str, int] = {}
         self._timed_out: set[str] = set()
         self._counter: int | None = None
@@ -81,6 +86,15 @@ class Com:
             tick = self._last_tick + ((counter - self._last_counter) & 0x0F or 16)
         else:
             return []          # joined mid-tick (ECU started late): its number is unknown
+        if self._last_tick is not None and tick < self._last_tick:
+            self.last_seen.clear()               # the plant restarted: a new sequence
+        # ticks that never came: every message was missing for the whole gap
+        gap = tick - self._last_tick - 1 if self._last_tick is not None else 0
+        outage = gap > self.timeout_ticks
+        if outage:
+            self.outages += 1
+            self.timeouts += len(set(self.names) - self._timed_out)
+            self._timed_out = set(self.names)
         self._last_tick, self._last_counter = tick, counter
         for name, vals in frames.items():
             self.last_seen[name] = tick
@@ -94,7 +108,8 @@ class Com:
         for name in timed_out:          # the sequence starts afresh when it comes back
             self.checker.last_counter.pop(self._ids[name], None)
         self.ticks += 1
-        return [Tick(tick, dict(self.values), frozenset(frames), frozenset(timed_out))]
+        return [Tick(tick, dict(self.values), frozenset(frames), frozenset(timed_out),
+                     tick - gap - 1 + self.timeout_ticks + 1 if outage else None)]
 
     def _unwrap(self, raw: int) -> int:
         if self._last_tick is None:

@@ -89,8 +89,10 @@ class Validity:
 
     def step(self, ticks_engaged: int, engaged: bool) -> tuple[int, bool, bool, bool]:
         """-> (counter, model valid, just became valid, CUSUM may update)."""
-        n = min(ticks_engaged + 1, self.delay + self.holdoff) if engaged else 0
-        return n, n >= self.delay, n == self.delay, n >= self.delay + self.holdoff
+        n = min(ticks_engaged + 1, self.delay + self.holdoff + 1) if engaged else 0
+        valid = engaged and n > self.delay
+        was_valid = ticks_engaged > self.delay
+        return n, valid, valid and not was_valid, valid and n > self.delay + self.holdoff
 
 
 def low_pass_gain(dt: float, tau: float) -> float:

@@ -57,12 +57,13 @@ class Ecu:
         return out
 
     def on_silence(self, silent_s: float) -> list[can.Message]:
-        """Wall-clock watchdog: no plant frame for ``silent_s`` (real-time runs only)."""
+        """Wall-clock watchdog: no plant frame for ``silent_s`` (real-time runs only).
+        It shows U0100 in DM1 at once, but leaves the event memory, which only frame
+        content drives, alone: its events are listed in the report's health."""
         if self._comm_lost_by_watchdog or self.last_tick is None:
             return []
         self._comm_lost_by_watchdog = True
         self.watchdog_events.append({"after_tick": self.last_tick, "silent_s": round(silent_s, 4)})
-        self.dem.report(COMM_DTC, True, self.last_tick)
         return [self._dm1()]
 
     # -- one tick ------------------------------------------------------------------
@@ -76,11 +77,17 @@ class Ecu:
         self.outputs = self.diagnoser.step(self.state, t.values, usable)
         for listener in self.tick_listeners:
             listener(t.tick, self.outputs)
-        changed = self.dem.report(COMM_DTC, bool(t.timed_out), t.tick)
+        changed = False
+        if t.outage_from is not None:           # no tick came for longer than the timeout
+            changed |= self.dem.report(COMM_DTC, True, t.outage_from)
+        changed |= self.dem.report(COMM_DTC, bool(t.timed_out), t.tick)
         faults = getattr(self.diagnoser, "faults", [])
+        valid = [x["valid"] for x in self.outputs.tests]
         for i, fault in enumerate(faults):      # a DTC for a single isolated fault
-            isolated = self.outputs.candidates == 1 << i
-            changed |= self.dem.report(fault, isolated, t.tick)
+            if self.outputs.candidates == 1 << i:
+                changed |= self.dem.report(fault, True, t.tick)
+            elif all(v for v, m in zip(valid, self.diagnoser.masks) if m >> i & 1):
+                changed |= self.dem.report(fault, False, t.tick)   # its tests ran: passed
         out = []
         if t.tick % self.status_every == 0:
             out += self._status_frames()
@@ -135,6 +142,8 @@ class Ecu:
     def _dm1(self) -> can.Message:
         """J1939-73 DM1: lamps and one active DTC a frame, rotating when several are."""
         active = self.dem.active()
+        if self._comm_lost_by_watchdog and COMM_DTC not in {d.name for d in active}:
+            active = [self.dem.dtcs[COMM_DTC]] + active
         vals = {"protect_lamp": 0, "red_stop_lamp": 0, "malfunction_lamp": 0,
                 "amber_warning_lamp": 1 if active else 0, "flash_lamps": 0xFF,
                 "spn_low": 0, "spn_high": 0, "fmi": 0, "occurrence_count": 0,
@@ -143,8 +152,11 @@ class Ecu:
             d = active[self._dm1_index % len(active)]
             self._dm1_index += 1
             vals.update(spn_low=d.spn & 0xFFFF, spn_high=d.spn >> 16, fmi=d.fmi,
-                        occurrence_count=min(d.occurrences, 126))
-        return self._send("DM1", vals)
+                        occurrence_count=min(max(d.occurrences, 1), 126))
+        frame = self._send("DM1", vals)
+        if self._comm_lost_by_watchdog:
+            self.frames_sent -= 1              # a live-only frame: not in the report
+        return frame
 
     # -- report --------------------------------------------------------------------
     def report(self) -> dict:
@@ -156,5 +168,5 @@ class Ecu:
             "frames_sent": self.frames_sent,
             "dtcs": self.dem.summary(self.dt),
             "health": {**self.com.refused, "timeouts": self.com.timeouts,
-                       "watchdog_events": self.watchdog_events},
+                       "outages": self.com.outages, "watchdog_events": self.watchdog_events},
         }

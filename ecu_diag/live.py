@@ -35,10 +35,10 @@ class Watchdog:
     def __init__(self, dt: float, timeout_ticks: int, realtime_ratio: float):
         self.timeout_s = (timeout_ticks + 0.5) * dt
         self.dt, self.ratio = dt, realtime_ratio
-        self.recent = collections.deque(maxlen=40)     # (wall time, tick)
+        self.recent = collections.deque(maxlen=80)     # (wall time, tick): one second of ticks
 
     def saw(self, now: float, tick: int | None) -> None:
-        if tick is not None:
+        if tick is not None and (not self.recent or self.recent[-1][1] != tick):
             self.recent.append((now, tick))
 
     @property

@@ -59,9 +59,17 @@ def replay(ecu: Ecu, db, path: Path) -> dict:
             continue
         regenerated += [(f.arbitration_id, bytes(f.data)) for f in ecu.on_frame(msg)]
     regenerated += [(f.arbitration_id, bytes(f.data)) for f in ecu.finish()]
-    first_diff = next((i for i, (a, b) in enumerate(zip(logged, regenerated)) if a != b),
-                      None if len(logged) == len(regenerated) else min(len(logged), len(regenerated)))
+    dm1 = db.get_message_by_name("DM1").frame_id
+    first_diff = next((i for i, (a, b) in enumerate(zip(logged, regenerated)) if a != b), None)
+    if first_diff is None and len(logged) < len(regenerated):
+        first_diff = len(logged)
+    # DM1 frames after the last regenerated one are the live watchdog's (wall-clock
+    # silence at the end of a real-time run), which a replay cannot see
+    extra = logged[len(regenerated):]
+    if first_diff is None and any(i != dm1 for i, _ in extra):
+        first_diff = len(regenerated)
     comparison = {"logged_ecu_frames": len(logged), "regenerated_ecu_frames": len(regenerated),
+                  "live_only_dm1_frames": len(extra) if first_diff is None else 0,
                   # a plant-only log (plant-sim run --log) has nothing to compare with
                   "equal": (first_diff is None) if logged else None,
                   "first_difference_index": first_diff}

@@ -19,6 +19,7 @@ GENUINE = {}
 for f in BASE:
     for k, v in DB.decode_message(f.arbitration_id, f.data).items():
         GENUINE.setdefault(k, set()).add(v)
+SIGNAL_MESSAGE = {s.name: m.name for m in messages_from(DB, PLANT) for s in m.signals}
 EXAMPLES = 60
 COUNT = {"frames": 0}
 
@@ -74,9 +75,10 @@ def test_random_and_mutated_frames_never_crash_and_never_reach_the_diagnoser(dat
     assert refused >= must_refuse
     assert refused <= len(stream) - len(rec.seen)     # every tick had at least one good frame
     if not lucky_garbage:
-        for inputs, _ in rec.seen:
+        for inputs, usable in rec.seen:          # what the diagnoser may use is genuine
             for k, v in inputs.items():
-                assert v in GENUINE[k], (k, v)
+                if SIGNAL_MESSAGE[k] in usable:
+                    assert v in GENUINE[k], (k, v)
 
 
 def test_the_property_saw_at_least_10000_frames():

@@ -155,3 +155,23 @@ def test_ecu_output_is_the_same_over_a_virtual_bus_as_fed_directly(frames):
             seen += 1
     assert got == direct and len(direct) > 300
     assert seen == len(frames) + len(got)        # the tap saw plant and ECU frames
+
+
+def test_a_message_missing_from_the_first_tick_does_not_crash_the_diagnosis(frames):
+    em = DB.get_message_by_name("PLANT_EM").frame_id
+    stream = [f for j, f in enumerate(frames) if not (j < 6 * 20 and f.arbitration_id == em)]
+    ecu = new_ecu(1)
+    feed(ecu, stream)
+    r = ecu.report()
+    assert r["ticks"] == 2401 and r["health"]["timeouts"] == 1
+
+
+def test_a_whole_bus_outage_is_counted_and_raises_u0100(frames):
+    stream = frames[:6 * 100] + frames[6 * 111:]          # ticks 100..110 never come
+    ecu = new_ecu(1)
+    feed(ecu, stream)
+    r = ecu.report()
+    assert r["health"]["outages"] == 1 and r["health"]["timeouts"] == 6
+    (dtc,) = [d for d in r["dtcs"] if d["uds"] == "C10000"]
+    assert [(e["tick"], e["event"]) for e in dtc["events"]][:1] == [(103, "set")]
+    assert dtc["events"][-1]["event"] == "cleared"

@@ -17,6 +17,7 @@ class DiagnosisSystem:
     number = 0
     # test name -> signals it reads (its messages must be usable)
     reads: dict[str, tuple[str, ...]] = {}
+    dynamic: tuple[str, ...] = ()        # tests with a differential constraint, (4.3)-(4.7)
 
     def __init__(self, calibration: dict, signal_message: dict[str, str], dt: float):
         sc = calibration[f"system{self.number}"]
@@ -44,11 +45,16 @@ class DiagnosisSystem:
     def init_residual_state(self) -> dict:
         return {}
 
-    def residuals(self, state: dict, x: dict[str, float]) -> tuple[list[float], list[bool]]:
+    def residuals(self, state: dict, x: dict[str, float], usable: frozenset[str]
+                  ) -> tuple[list[float], list[bool]]:
         raise NotImplementedError
 
+    def dynamic_usable(self, usable: frozenset[str]) -> bool:
+        """All messages the dynamic tests read are fresh (else they re-initialise)."""
+        return all(self.needs[self.test_names.index(t)] <= usable for t in self.dynamic)
+
     def step(self, state: dict, x: dict[str, float], usable: frozenset[str]) -> Outputs:
-        r, valid = self.residuals(state, x)
+        r, valid = self.residuals(state, x, usable)
         T, alarmed, tests = state["T"], 0, []
         for k in range(self.n_tests):
             ok = valid[k] and self.needs[k] <= usable

@@ -41,7 +41,7 @@ class System1(DiagnosisSystem):
     def init_residual_state(self) -> dict:
         return {"Uf_c": None, "Uf_s": None}
 
-    def residuals(self, s, x):
+    def residuals(self, s, x, usable):
         a = self.a
         if s["Uf_c"] is None:                         # start the filters on their inputs
             s["Uf_c"], s["Uf_s"] = x["U_em_control"], x["U_em"]

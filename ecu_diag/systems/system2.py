@@ -23,6 +23,7 @@ from ecu_diag.truck_model import battery_current, filter_gain, interp
 
 class System2(DiagnosisSystem):
     number = 2
+    dynamic = ("T3", "T4")
     reads = {
         "T1": ("U_em_control", "U_em"),
         "T2": ("I_em", "w_gb", "gear", "I_batt", "SoC_est"),
@@ -50,7 +51,7 @@ class System2(DiagnosisSystem):
         return {"Uf_c": None, "Uf_s": None, "x3": 0.0, "x4": 0.0, "engaged": 0,
                 "w_lp": 0.0, "fuel": 0.0}
 
-    def residuals(self, s, x):
+    def residuals(self, s, x, usable):
         if s["Uf_c"] is None:
             s["Uf_c"], s["Uf_s"], s["w_lp"] = x["U_em_control"], x["U_em"], x["w_gb"]
         s["Uf_c"] += self.aU * (x["U_em_control"] - s["Uf_c"])
@@ -69,7 +70,7 @@ class System2(DiagnosisSystem):
         r2 = x["I_batt"] - battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min)
 
         s["engaged"], model_ok, start, update = self.validity.step(
-            s["engaged"], in_gear and x["clutch"] >= 0.5)
+            s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
         r3 = r4 = 0.0
         ok4 = abs(s["Uf_s"]) >= self.U_filt_min
         if model_ok:

@@ -32,6 +32,7 @@ from ecu_diag.truck_model import filter_gain, interp
 
 class System3(DiagnosisSystem):
     number = 3
+    dynamic = ("T3", "T4", "T5", "T6")
     _common = ("w_gb", "gear", "clutch", "U_em_control", "ice_controller", "T_brake_control",
                "SoC_est")
     reads = {
@@ -61,7 +62,7 @@ class System3(DiagnosisSystem):
         return {"Uf": None, "x3": 0.0, "x4": [0.0] * 4, "x5": 0.0, "x6": 0.0, "engaged": 0,
                 "w_lp": 0.0, "fuel": 0.0}
 
-    def residuals(self, s, x):
+    def residuals(self, s, x, usable):
         if s["Uf"] is None:
             s["Uf"], s["w_lp"] = x["U_em_control"], x["w_gb"]
         s["Uf"] += self.aU * (x["U_em_control"] - s["Uf"])
@@ -76,7 +77,7 @@ class System3(DiagnosisSystem):
         Ua, Ub = x["U_batt_a"], x["U_batt_b"]
         k_i, k_a, R = self.k_i, self.k_a, self.R
         s["engaged"], model_ok, start, update = self.validity.step(
-            s["engaged"], in_gear and x["clutch"] >= 0.5)
+            s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
         uf_ok = abs(Uf) >= self.U_filt_min
 
         r1 = Ua - Ub
