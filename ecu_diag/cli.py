@@ -49,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default 1..10)")
     ev.add_argument("--report", type=Path, required=True, metavar="DIR")
     ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+    ev.add_argument("--vehicle", nargs="+", default=[], metavar="SECTION.NAME=VALUE",
+                    help="truck parameter overrides for every run, e.g. controller.em_share=1.0")
     return parser
 
 
@@ -63,8 +65,18 @@ def _evaluate(args) -> int:
         if not p.exists():
             raise ValueError(f"--scenarios: {p}: no such file or folder")
     seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
+    vehicle: dict = {}
+    for item in args.vehicle:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not (sep and dot and section and name):
+            raise ValueError(f"--vehicle {item}: expected SECTION.NAME=VALUE")
+        try:
+            vehicle.setdefault(section, {})[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--vehicle {item}: {value!r} is not a number") from None
     rows = evaluate(args.systems, args.scenarios, seeds, args.report,
-                    ProgressBar("evaluation runs"), args.workers)
+                    ProgressBar("evaluation runs"), args.workers, vehicle)
     fa = sum(r["false_alarm"] for r in rows)
     print(f"{len(rows)} runs, {fa} with a false alarm; report in {args.report}/report.md")
     return 0
@@ -87,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command in ("calibrate", "evaluate"):
         try:
             return _calibrate(args) if args.command == "calibrate" else _evaluate(args)
-        except (CalibrationError, OSError, ValueError) as exc:
+        except (CalibrationError, OSError, ValueError) as exc:   # ScenarioError is one
             print(f"ecu-diag: error: {exc}", file=sys.stderr)
             return 2
     from ecu_diag.ecu import Ecu

@@ -59,15 +59,20 @@ def jobs(systems, scenarios, seeds) -> list[tuple[int, Path, int]]:
     return out
 
 
-def _scenario(path: Path, system: int, seed: int) -> Scenario:
+def _scenario(path: Path, system: int, seed: int, vehicle: dict | None = None) -> Scenario:
     sc = load_scenario(path)
     noise = {**SYSTEM_NOISE[system], **sc.noise}
-    return replace(sc, seed=seed, noise=noise)
+    merged = {k: dict(v) for k, v in sc.vehicle.items()}
+    for section, entries in (vehicle or {}).items():
+        merged.setdefault(section, {}).update(entries)
+    sc = replace(sc, seed=seed, noise=noise, vehicle=merged)
+    sc.parameters()                  # refuse a bad override before running
+    return sc
 
 
 def run_job(job) -> dict:
-    system, path, seed = job
-    sc = _scenario(path, system, seed)
+    system, path, seed, vehicle = job
+    sc = _scenario(path, system, seed, vehicle)
     tr = run_loop(sc, system)
     return {"row": summarize(tr, sc, system), "trace": tr}
 
@@ -103,9 +108,10 @@ def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
 
 
 def evaluate(systems, scenarios, seeds, report_dir: Path, progress=None,
-             workers: int = 2) -> list[dict]:
+             workers: int = 2, vehicle: dict | None = None) -> list[dict]:
+    """``vehicle``: parameter overrides for every run, {section: {name: value}}."""
     report_dir.mkdir(parents=True, exist_ok=True)
-    todo = jobs(systems, scenarios, seeds)
+    todo = [(*job, vehicle) for job in jobs(systems, scenarios, seeds)]
     rows, figures = [], {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for i, res in enumerate(pool.map(run_job, todo)):
