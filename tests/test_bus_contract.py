@@ -87,7 +87,7 @@ def test_out_of_range_raw_value_is_refused(frames):
     vals = DB.decode_message(m.frame_id, frames[6 * 10 + 5].data)
     vals["gear"] = 15                                   # 4 bits carry 15; the range is 0..12
     enc = Encoder([m])
-    enc._limits[m.frame_id]["gear"] = (0, 15)
+    enc._limits[m.frame_id]["gear"] = (0, 15)   # a sender that does not saturate
     bad = enc.encode(m, vals, int(vals["alive_counter"]))
     ecu = new_ecu()
     stream = frames[:6 * 10 + 5] + [bad] + frames[6 * 10 + 6:]

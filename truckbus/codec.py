@@ -43,11 +43,17 @@ class Encoder:
 
 
 def _raw_limits(sig) -> tuple[float, float]:
-    """Physical values the signal's raw bits can carry."""
+    """The range a sender saturates to: the DBC's [minimum, maximum], within what the
+    raw bits can carry (a sensor or estimate clips at its range, it does not wrap)."""
     n = sig.length
     lo_raw, hi_raw = (-(1 << (n - 1)), (1 << (n - 1)) - 1) if sig.is_signed else (0, (1 << n) - 1)
     a, b = lo_raw * sig.scale + sig.offset, hi_raw * sig.scale + sig.offset
-    return (min(a, b), max(a, b))
+    lo, hi = min(a, b), max(a, b)
+    if sig.minimum is not None:
+        lo = max(lo, sig.minimum)
+    if sig.maximum is not None:
+        hi = min(hi, sig.maximum)
+    return lo, hi
 
 
 @dataclass
