@@ -8,9 +8,11 @@ alarms, and the candidates from the decision structure in the calibration.
 from __future__ import annotations
 
 from ecu_diag.calibration import CalibrationError
+from ecu_diag.driveline import Driveline, ResidualFilter, Validity
 from ecu_diag.cusum import cusum_step
 from ecu_diag.diagnoser import Outputs
 from ecu_diag.isolation import candidates, fault_masks
+from ecu_diag.truck_model import filter_gain
 
 
 class DiagnosisSystem:
@@ -35,8 +37,21 @@ class DiagnosisSystem:
         self.nu = [float(tests[t]["nu"]) for t in self.test_names]
         self.J = [float(tests[t]["J"]) for t in self.test_names]
         self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
-        self.model = calibration["model"]
+        self.model = m = calibration["model"]
         self.dt = dt
+        # the EM and battery constants every system's models use
+        self.k_i, self.k_a, self.R = m["k_i"], m["k_a"], m["R_em"]
+        self.u_em, self.ratios = m["u_em"], m["ratios"]
+        self.n, self.R_i = m["n_cells"], m["R_i"]
+        self.R_pack = self.n * self.R_i
+        self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
+        self.aU = filter_gain(dt, m["tau_U"])
+        if self.dynamic:
+            self.dl = Driveline(m)
+            self.rf = ResidualFilter(sc["alpha"], dt)
+            self.validity = Validity(dt, sc["engaged_delay_s"], sc["cusum_holdoff_s"])
+            self.a_lp = filter_gain(dt, sc["reinit_tau_s"])
+            self.U_filt_min = sc["U_filt_min"]
 
     def init_state(self) -> dict:
         return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,

@@ -16,7 +16,7 @@ State: two filter states [V], range +-600 V, and the CUSUM quantities [0, inf).
 from __future__ import annotations
 
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import battery_current, filter_gain, interp
+from ecu_diag.truck_model import battery_current, interp
 
 
 class System1(DiagnosisSystem):
@@ -30,19 +30,13 @@ class System1(DiagnosisSystem):
 
     def __init__(self, calibration, signal_message, dt):
         super().__init__(calibration, signal_message, dt)
-        m = self.model
-        self.k_i, self.k_a, self.R = m["k_i"], m["k_a"], m["R_em"]
-        self.u_em, self.ratios = m["u_em"], m["ratios"]
-        self.n, self.R_pack = m["n_cells"], m["n_cells"] * m["R_i"]
-        self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
-        self.a = filter_gain(dt, m["tau_U"])
         self.I_valid = calibration["system1"]["I_batt_valid_max"]
 
     def init_residual_state(self) -> dict:
         return {"Uf_c": None, "Uf_s": None}
 
     def residuals(self, s, x, usable):
-        a = self.a
+        a = self.aU
         if s["Uf_c"] is None:                         # start the filters on their inputs
             s["Uf_c"], s["Uf_s"] = x["U_em_control"], x["U_em"]
         s["Uf_c"] += a * (x["U_em_control"] - s["Uf_c"])

@@ -16,9 +16,8 @@ State: filters [V], residual states x [N m], engaged-tick counter, w_gb low-pass
 
 from __future__ import annotations
 
-from ecu_diag.driveline import Driveline, ResidualFilter, Validity
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import battery_current, filter_gain, interp
+from ecu_diag.truck_model import battery_current, interp
 
 
 class System2(DiagnosisSystem):
@@ -32,20 +31,6 @@ class System2(DiagnosisSystem):
         "T4": ("w_gb", "w_ice", "gear", "clutch", "U_em", "I_batt", "SoC_est", "ice_controller",
                "T_brake_control"),
     }
-
-    def __init__(self, calibration, signal_message, dt):
-        super().__init__(calibration, signal_message, dt)
-        m, sc = self.model, calibration[f"system{self.number}"]
-        self.k_i, self.k_a, self.R = m["k_i"], m["k_a"], m["R_em"]
-        self.u_em, self.ratios = m["u_em"], m["ratios"]
-        self.n, self.R_pack = m["n_cells"], m["n_cells"] * m["R_i"]
-        self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
-        self.aU = filter_gain(dt, m["tau_U"])
-        self.dl = Driveline(m)
-        self.rf = ResidualFilter(sc["alpha"], dt)
-        self.validity = Validity(dt, sc["engaged_delay_s"], sc["cusum_holdoff_s"])
-        self.a_lp = filter_gain(dt, sc["reinit_tau_s"])
-        self.U_filt_min = sc["U_filt_min"]
 
     def init_residual_state(self) -> dict:
         return {"Uf_c": None, "Uf_s": None, "x3": 0.0, "x4": 0.0, "engaged": 0,

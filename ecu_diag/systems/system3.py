@@ -25,9 +25,8 @@ from __future__ import annotations
 
 import math
 
-from ecu_diag.driveline import Driveline, ResidualFilter, Validity
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import filter_gain, interp
+from ecu_diag.truck_model import interp
 
 
 class System3(DiagnosisSystem):
@@ -43,20 +42,6 @@ class System3(DiagnosisSystem):
         "T5": _common + ("U_batt_b",),
         "T6": _common + ("U_batt_b",),
     }
-
-    def __init__(self, calibration, signal_message, dt):
-        super().__init__(calibration, signal_message, dt)
-        m, sc = self.model, calibration[f"system{self.number}"]
-        self.k_i, self.k_a, self.R = m["k_i"], m["k_a"], m["R_em"]
-        self.u_em, self.ratios = m["u_em"], m["ratios"]
-        self.n, self.R_i = m["n_cells"], m["R_i"]
-        self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
-        self.aU = filter_gain(dt, m["tau_U"])
-        self.dl = Driveline(m)
-        self.rf = ResidualFilter(sc["alpha"], dt)
-        self.validity = Validity(dt, sc["engaged_delay_s"], sc["cusum_holdoff_s"])
-        self.a_lp = filter_gain(dt, sc["reinit_tau_s"])
-        self.U_filt_min = sc["U_filt_min"]
 
     def init_residual_state(self) -> dict:
         return {"Uf": None, "x3": 0.0, "x4": [0.0] * 4, "x5": 0.0, "x6": 0.0, "engaged": 0,
