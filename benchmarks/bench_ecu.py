@@ -21,7 +21,7 @@ from truckbus.dbc import load_database
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
-    ap.add_argument("--system", type=int, default=1)
+    ap.add_argument("--system", type=int, default=1, choices=(1, 2, 3))
     args = ap.parse_args()
     db = load_database()
     sim = Simulator(from_cycle("ftp75", seed=1, duration_s=args.seconds))
@@ -45,7 +45,7 @@ def main() -> None:
             costs.append((time.perf_counter() - t0) * 1e6)
     costs.sort()
     p = lambda q: costs[min(len(costs) - 1, int(q * len(costs)))]   # noqa: E731
-    print(f"ECU system {args.system} ({type(ecu.diagnoser).__name__}), {len(costs)} ticks")
+    print(f"ECU system {args.system} ({ecu.diagnoser.n_tests} tests), {len(costs)} ticks")
     print(f"cost per tick: p50 {p(0.50):.0f} us, p99 {p(0.99):.0f} us, "
           f"max {costs[-1]:.0f} us, mean {statistics.mean(costs):.0f} us (target p99 < 1000 us)")
 
