@@ -23,7 +23,8 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plant.py
-	$(BIN)/python benchmarks/bench_ecu.py
+	$(BIN)/python benchmarks/bench_ecu.py --system 1
+	$(BIN)/python benchmarks/bench_ecu.py --system 3
 	$(BIN)/python benchmarks/bench_loop.py
 
 clean:
