@@ -31,6 +31,7 @@ def plot_trace(tr, path: Path, title: str) -> None:
     ax[2].axhline(1.0, color="k", lw=0.8, ls="--")
     ax[2].set_ylabel("T / J")
     ax[2].set_yscale("symlog", linthresh=0.1)
+    ax[2].set_ylim(bottom=0.0)
     ax[3].set_yticks(range(n), tr.test_names)
     ax[3].set_ylabel("valid")
     ax[3].set_xlabel("time [s]")
