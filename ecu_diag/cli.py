@@ -103,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ecu-diag: error: {exc}", file=sys.stderr)
             return 2
     from ecu_diag.ecu import Ecu
-    from ecu_diag.live import BusError, open_bus, run_live
+    from ecu_diag.live import run_live
+    from truckbus.bus import BusError, open_bus
     from ecu_diag.replay import LogError, replay
     from ecu_diag.systems import SystemNotBuilt
     try:

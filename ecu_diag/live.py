@@ -14,20 +14,6 @@ import can
 from ecu_diag.ecu import Ecu
 
 
-class BusError(RuntimeError):
-    """The CAN interface could not be opened or failed; the message says which."""
-
-
-def open_bus(interface: str | None, channel: str | None, bitrate: int | None = None) -> can.BusABC:
-    kwargs = {k: v for k, v in (("interface", interface), ("channel", channel),
-                                ("bitrate", bitrate)) if v is not None}
-    try:
-        return can.Bus(**kwargs)
-    except Exception as exc:          # python-can and its plug-ins raise many types
-        where = f"interface {interface or '(config)'} channel {channel or '(config)'}"
-        raise BusError(f"cannot open CAN {where}: {exc}") from None
-
-
 class Watchdog:
     """Armed when ticks arrive at real-time pace; reports silence of more than a
     timeout of wall-clock time."""

@@ -11,6 +11,7 @@ from plant_sim.cycles import CycleError
 from plant_sim.params import ParameterError
 from plant_sim.scenario import ScenarioError, from_cycle, load_scenario
 from plant_sim.signals import TRUE_SIGNALS
+from truckbus.bus import BusError, open_bus
 from truckbus.dbc import DbcError
 
 USER_ERRORS = (ScenarioError, CycleError, ParameterError, OSError, DbcError)
@@ -133,7 +134,7 @@ class BusOutput:
         if args.realtime:
             self.pacer = Pacer(sim.dt)
         if args.interface or args.channel:
-            self.bus = _open_bus(args.interface, args.channel, args.bitrate)
+            self.bus = open_bus(args.interface, args.channel, args.bitrate)
         if args.log:
             import can
             self.log = can.CanutilsLogWriter(args.log, channel="can0")
@@ -167,21 +168,6 @@ class BusOutput:
         if self.log:
             self.log.stop()
         return False
-
-
-class BusError(RuntimeError):
-    """The CAN interface could not be opened."""
-
-
-def _open_bus(interface, channel, bitrate):
-    import can
-    kwargs = {k: v for k, v in (("interface", interface), ("channel", channel),
-                                ("bitrate", bitrate)) if v is not None}
-    try:
-        return can.Bus(**kwargs)
-    except Exception as exc:        # python-can and its plug-ins raise many types
-        raise BusError(f"cannot open CAN interface {interface or '(config)'} channel "
-                       f"{channel or '(config)'}: {exc}") from None
 
 
 def _print_summary(s: dict) -> None:

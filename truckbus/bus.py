@@ -1,0 +1,20 @@
+"""Open a python-can bus with the same flags as python-can's tools, and one clear error."""
+
+from __future__ import annotations
+
+import can
+
+
+class BusError(RuntimeError):
+    """The CAN interface could not be opened; the message says which."""
+
+
+def open_bus(interface: str | None, channel: str | None, bitrate: int | None = None) -> can.BusABC:
+    """Left-out arguments come from python-can's configuration file and environment."""
+    kwargs = {k: v for k, v in (("interface", interface), ("channel", channel),
+                                ("bitrate", bitrate)) if v is not None}
+    try:
+        return can.Bus(**kwargs)
+    except Exception as exc:          # python-can and its plug-ins raise many types
+        raise BusError(f"cannot open CAN interface {interface or '(config)'} channel "
+                       f"{channel or '(config)'}: {exc}") from None
