@@ -51,7 +51,36 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
     ev.add_argument("--vehicle", nargs="+", default=[], metavar="SECTION.NAME=VALUE",
                     help="truck parameter overrides for every run, e.g. controller.em_share=1.0")
+    st = sub.add_parser("structure", help="structural analysis of the truck model with the Fault "
+                        "Diagnosis Toolbox: MSOs, isolability, sensor placement, and the tests "
+                        "checked against the decision structure (off-board design tool)")
+    st.add_argument("--system", type=int, choices=(1, 2, 3), required=True,
+                    help="diagnosis system (spec 4.4): 1, 2 or 3")
+    st.add_argument("--plot", type=Path, metavar="DIR", help="write the structure, MSO-size and "
+                    "isolability figures (PNG) into DIR")
+    st.add_argument("--json", type=Path, metavar="OUT.json", help="write the analysis")
+    st.add_argument("--structure", type=Path, help="structural model (default: shipped)")
+    st.add_argument("--calibration", type=Path, help="ECU calibration (default: shipped)")
     return parser
+
+
+def _structure(args) -> int:
+    # an off-board design tool: only it needs faultdiagnosistoolbox, never the ECU at run time
+    from ecu_diag.structure import load_structure
+    from ecu_diag.structure.analysis import analyse_system, sensor_placement
+    from ecu_diag.structure.report import format_text, write_plots
+    if args.json and not args.json.parent.exists():
+        raise ValueError(f"--json {args.json}: folder {args.json.parent} does not exist")
+    spec = load_structure(args.structure)
+    result = analyse_system(spec, args.system, load_calibration(args.calibration))
+    result["sensor_placement"] = sensor_placement(spec)
+    print(format_text(result, result["sensor_placement"]))
+    if args.plot:
+        for path in write_plots(spec, result, args.plot):
+            print(f"  figure: {path}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    return 0 if result["consistent"] else 1
 
 
 def _evaluate(args) -> int:
@@ -88,7 +117,7 @@ def _calibrate(args) -> int:
     seeds = tuple(args.seeds) if args.seeds else CALIBRATION_SEEDS
     values = calibrate(args.system, seeds, args.calibration, show_progress=True)
     for test, (nu, J) in values.items():
-        print(f"system {args.system} {test}: nu = {nu:.6g}, J = {J:.6g}")
+        print(f"system {args.system} {test}: nu = {min(nu):.4g}..{max(nu):.4g} by gear, J = {J:.6g}")
     print(f"written to {args.calibration or 'ecu_diag/data/calibration.toml'}")
     return 0
 
@@ -100,6 +129,12 @@ def main(argv: list[str] | None = None) -> int:
         try:
             return _calibrate(args) if args.command == "calibrate" else _evaluate(args)
         except (CalibrationError, OSError, ValueError) as exc:   # ScenarioError is one
+            print(f"ecu-diag: error: {exc}", file=sys.stderr)
+            return 2
+    if args.command == "structure":
+        try:
+            return _structure(args)
+        except (CalibrationError, OSError, ValueError) as exc:   # StructureError is one
             print(f"ecu-diag: error: {exc}", file=sys.stderr)
             return 2
     from ecu_diag.ecu import Ecu
