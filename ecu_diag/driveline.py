@@ -7,8 +7,16 @@ valid with a gear selected and the clutch engaged (then a is constant). The deri
 of the noisy w_gb is avoided with the state x = r - alpha a w_gb (4.4):
   x' = -alpha (x + alpha a w_gb) + alpha b,   r = x + alpha a w_gb        (4.5)-(4.6)
 (the printed (4.5) lost its minus sign), stepped exactly for inputs held over a tick.
-On becoming valid, x = -alpha a w_gb,lp with w_gb low-pass filtered (10 s) (4.7); the
-CUSUM then waits a hold-off. State ranges: x within +-(alpha a w_max + |b|max).
+On becoming valid, x = -alpha a w_gb,lp with w_gb low-pass filtered (4.7); the CUSUM
+then waits a hold-off.
+
+Input filter (a deviation from the spec, calibration `input_tau_s`; 0 is the spec):
+w_gb and b enter (4.5)-(4.6) through F = 1/(tau p + 1). As a is constant while valid,
+F(a w_gb' + b) = a (F w_gb)' + F b, so r = alpha/(p + alpha) F r~ is still a residual
+of (4.2), now with two poles. Without F, (4.6) passes the speed sensor's white noise
+with gain alpha a (200-380 N m here); with F it is cut above 1/tau. With the same
+filter as the low-pass of (4.7), the re-initialisation gives r = 0 exactly.
+State ranges: x within +-(alpha a w_max + |b|max), b_f within |b|max.
 """
 
 from __future__ import annotations
@@ -65,19 +73,22 @@ class Driveline:
 
 
 class ResidualFilter:
-    """(4.3)-(4.7) for one residual: step(x, a, b, w_gb) -> (x, r)."""
+    """(4.3)-(4.7) for one residual with state [x, b_f]: init(a, w_init, b), then
+    step(state, a, b, w) -> r, where w is the (input-filtered) speed."""
 
-    def __init__(self, alpha: float, dt: float):
+    def __init__(self, alpha: float, dt: float, input_tau: float):
         self.alpha = alpha
         self.e = math.exp(-alpha * dt)
+        self.g = filter_gain(dt, input_tau) if input_tau > 0.0 else 1.0
 
-    def init(self, a: float, w_gb_lp: float) -> float:
-        return -self.alpha * a * w_gb_lp          # (4.7), assuming no fault
+    def init(self, a: float, w_init: float, b: float) -> list[float]:
+        return [-self.alpha * a * w_init, b]         # (4.7), assuming no fault
 
-    def step(self, x: float, a: float, b: float, w_gb: float) -> tuple[float, float]:
+    def step(self, st: list[float], a: float, b: float, w: float) -> float:
         al = self.alpha
-        x = self.e * x + (1.0 - self.e) * (b - al * a * w_gb)
-        return x, x + al * a * w_gb
+        st[1] += self.g * (b - st[1])                # F b
+        st[0] = self.e * st[0] + (1.0 - self.e) * (st[1] - al * a * w)
+        return st[0] + al * a * w
 
 
 class Validity:
@@ -93,7 +104,3 @@ class Validity:
         valid = engaged and n > self.delay
         was_valid = ticks_engaged > self.delay
         return n, valid, valid and not was_valid, valid and n > self.delay + self.holdoff
-
-
-def low_pass_gain(dt: float, tau: float) -> float:
-    return filter_gain(dt, tau)

@@ -1,8 +1,10 @@
 """Derive each test's CUSUM offset nu and threshold J from fault-free runs.
 
-The rule (README): nu_k is the 99th percentile of |r_k| over the valid ticks of the
-fault-free calibration runs, so E{|r| - nu} < 0 without a fault; J_k is MARGIN times
-the largest CUSUM quantity T_k any calibration run reaches with that nu. Calibration
+The rule (README): nu_k(gear) is the 99th percentile of |r_k| over the valid ticks of
+the fault-free calibration runs in that gear (index 0: no gear), so E{|r| - nu} < 0
+without a fault; a gear with fewer than MIN_TICKS valid ticks gets the percentile over
+all gears. J_k is MARGIN times the largest CUSUM quantity T_k any calibration run
+reaches with that nu. Calibration
 runs use seeds reserved for calibration (CALIBRATION_SEEDS), never the evaluation
 seeds, and never a fault scenario.
 """
@@ -24,6 +26,8 @@ from evaluation.progress import ProgressBar
 CALIBRATION_SEEDS = (1001, 1002, 1003, 1004, 1005)
 QUANTILE = 0.99
 MARGIN = 2.0
+MIN_TICKS = 800           # 10 s of valid ticks for a gear's own percentile
+N_GEARS = 12
 UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"},
          2: {"T1": "V", "T2": "A", "T3": "N m", "T4": "N m"},
          3: {"T1": "V", "T2": "V", "T3": "N m", "T4": "N m", "T5": "N m", "T6": "N m"}}
@@ -32,7 +36,7 @@ UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"},
 def _residuals(args):
     system, seed = args
     tr = run_loop(fault_free(system, seed), system, _uncalibrated(system))
-    return tr.r, tr.valid, tr.test_names
+    return tr.r, tr.valid, tr.test_names, tr.gear
 
 
 def _uncalibrated(system: int) -> dict:
@@ -42,21 +46,24 @@ def _uncalibrated(system: int) -> dict:
     return cal
 
 
-def derive(runs) -> dict[str, tuple[float, float]]:
-    """``runs``: (r, valid, names) per calibration run -> {test: (nu, J)}."""
+def derive(runs) -> dict[str, tuple[list[float], float]]:
+    """``runs``: (r, valid, names, gear) per calibration run -> {test: (nu per gear, J)}."""
     names = runs[0][2]
     out = {}
     for k, name in enumerate(names):
-        nu = float(np.quantile(np.concatenate([np.abs(r[v[:, k], k]) for r, v, _ in runs]),
-                               QUANTILE))
+        a = np.concatenate([np.abs(r[v[:, k], k]) for r, v, _, _ in runs])
+        g = np.concatenate([gear[v[:, k]] for _, v, _, gear in runs])
+        overall = float(np.quantile(a, QUANTILE))
+        nu = [float(np.quantile(a[g == i], QUANTILE)) if np.count_nonzero(g == i) >= MIN_TICKS
+              else overall for i in range(N_GEARS + 1)]
         worst = 0.0
-        for r, v, _ in runs:
+        for r, v, _, gear in runs:
             T = 0.0
-            for x, ok in zip(r[:, k], v[:, k]):
+            for x, ok, i in zip(r[:, k], v[:, k], gear):
                 if ok:
-                    T = cusum_step(T, x, nu)
+                    T = cusum_step(T, x, nu[i])
                     worst = max(worst, T)
-        out[name] = (nu, MARGIN * max(worst, nu))
+        out[name] = (nu, MARGIN * max(worst, max(nu)))
     return out
 
 
@@ -74,12 +81,12 @@ def calibrate(system: int, seeds=CALIBRATION_SEEDS, path: Path | None = None,
     return values
 
 
-def write(system: int, values: dict[str, tuple[float, float]], seeds, path: Path | None) -> None:
+def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path: Path | None) -> None:
     """Set nu and J of each test in the calibration file, keeping everything else."""
     path = Path(path) if path else Path(str(DEFAULT))
     lines = path.read_text().splitlines()
-    src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free |r| (seeds "
-           f"{', '.join(map(str, seeds))})")
+    src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free |r| per gear (no gear, "
+           f"1..{N_GEARS}; seeds {', '.join(map(str, seeds))})")
     for test, (nu, J) in values.items():
         header = f"[system{system}.tests.{test}]"
         i = lines.index(header)
@@ -90,7 +97,8 @@ def write(system: int, values: dict[str, tuple[float, float]], seeds, path: Path
         while body and not body[-1].strip():
             body.pop()
         unit = UNITS[system][test]
-        body += [f'nu = {{ value = {nu:.6g}, unit = "{unit}", source = "{src}" }}',
+        table = ", ".join(f"{v:.4g}" for v in nu)
+        body += [f'nu = {{ value = [{table}], unit = "{unit}", source = "{src}" }}',
                  f'J = {{ value = {J:.6g}, unit = "{unit} (CUSUM sum)", source = '
                  f'"ecu-diag calibrate: {MARGIN:g} x the largest fault-free T" }}', ""]
         lines[i + 1:j] = body

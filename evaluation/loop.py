@@ -27,6 +27,7 @@ class Trace:
     valid: np.ndarray         # bool
     alarm: np.ndarray         # bool
     candidates: np.ndarray    # bitmask per tick
+    gear: np.ndarray          # the gear each tick's nu was scheduled on
     test_names: list[str]
     faults: list[str]
     J: list[float]
@@ -60,5 +61,6 @@ def run_loop(scenario: Scenario, system: int, calibration: dict | None = None) -
     tick = np.array([t for t, _ in rows])
     get = lambda key: np.array([[o.tests[k][key] for k in range(n)] for _, o in rows])  # noqa: E731
     return Trace(tick, get("r"), get("T"), get("valid").astype(bool), get("alarm").astype(bool),
-                 np.array([o.candidates for _, o in rows]), d.test_names, d.faults, d.J, ecu.dt,
+                 np.array([o.candidates for _, o in rows]), np.array([o.gear for _, o in rows]),
+                 d.test_names, d.faults, d.J, ecu.dt,
                  ecu.dem.summary(ecu.dt), ecu.report()["health"])

@@ -32,3 +32,26 @@ def test_unreachable_bus_or_missing_file_gives_one_line_and_exit_2(module, args,
 def test_bad_ecu_command_lines_get_usage(args):
     p = _run("ecu_diag", *args)
     assert p.returncode == 2 and "usage: ecu-diag" in p.stderr
+
+
+def test_calibrate_writes_gear_tables_and_prints_their_range(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from ecu_diag import cli
+    from ecu_diag.calibration import DEFAULT, load_calibration
+    from evaluation import calibrate as cal_mod
+
+    target = tmp_path / "calibration.toml"
+    shutil.copy(str(DEFAULT), target)
+    nu = [float(i) for i in range(13)]
+
+    def fake_calibrate(system, seeds, path, show_progress=False):
+        values = {t: (nu, 99.0) for t in ("T1", "T2", "T3", "T4")}
+        cal_mod.write(system, values, seeds, path)     # the real writer, the runs left out
+        return values
+    monkeypatch.setattr(cal_mod, "calibrate", fake_calibrate)
+    assert cli.main(["calibrate", "--system", "1", "--seeds", "1001", "--calibration",
+                     str(target)]) == 0
+    assert "system 1 T2: nu = 0..12 by gear, J = 99" in capsys.readouterr().out
+    t2 = load_calibration(target)["system1"]["tests"]["T2"]
+    assert t2["nu"] == nu and t2["J"] == 99.0

@@ -48,3 +48,16 @@ def test_system3_voltage_sensor_fault_alarms_test_1_at_once():
     cand = tr.candidates[np.searchsorted(t, 41.0)]
     assert cand and cand & ~((1 << tr.faults.index("f_U_batt_sens_a")) |
                              (1 << tr.faults.index("f_U_batt_sens_b"))) == 0
+
+
+@pytest.mark.slow
+def test_system2_isolates_a_power_electronics_fault_through_its_dynamic_test_3():
+    # T1 alarms at once ({f_pe, f_U_em_sens}); T3, the balance (4.2) with T_em from the
+    # commanded voltage, needs valid periods with the EM working (spec: about 80 s)
+    tr = _trace(2, "f_pe", 0.5, duration=200.0)
+    t = tr.tick * tr.dt
+    k3 = tr.test_names.index("T3")
+    assert not tr.alarm[t < 40.0].any()
+    assert tr.alarm[-1, k3]
+    isolated = tr.candidates == 1 << tr.faults.index("f_pe")
+    assert isolated[-1] and isolated[np.flatnonzero(isolated)[0]:].all()

@@ -3,6 +3,13 @@
 A system computes its residuals and their validity; this base runs the CUSUM of each
 test (not updated while invalid or while a message it reads is timed out), the
 alarms, and the candidates from the decision structure in the calibration.
+
+Two choices beyond the spec, both calibration data:
+- nu is scheduled on the selected gear (a table of n_gears + 1 entries, index 0 for no
+  gear): the noise of a residual that uses w_em = u_em u_gb w_gb,sens grows with u_gb.
+- `latch_alarms`: a test that has alarmed stays alarmed for the rest of the operation
+  cycle (ISO 14229-1 testFailedThisOperationCycle), so a fault that is seen only while
+  the EM works is not forgotten while it idles. T itself is the spec's CUSUM.
 """
 
 from __future__ import annotations
@@ -34,8 +41,10 @@ class DiagnosisSystem:
         if missing:
             raise CalibrationError(f"calibration: system{self.number} tests {', '.join(missing)} "
                                    f"have no nu and J; run ecu-diag calibrate --system {self.number}")
-        self.nu = [float(tests[t]["nu"]) for t in self.test_names]
+        self.n_gears = len(calibration["model"]["ratios"])
+        self.nu = [self._gear_table(tests[t]["nu"], t) for t in self.test_names]
         self.J = [float(tests[t]["J"]) for t in self.test_names]
+        self.latch = bool(sc.get("latch_alarms", False))
         self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
         self.model = m = calibration["model"]
         self.dt = dt
@@ -48,14 +57,23 @@ class DiagnosisSystem:
         self.aU = filter_gain(dt, m["tau_U"])
         if self.dynamic:
             self.dl = Driveline(m)
-            self.rf = ResidualFilter(sc["alpha"], dt)
+            self.rf = ResidualFilter(sc["alpha"], dt, sc["input_tau_s"])
             self.validity = Validity(dt, sc["engaged_delay_s"], sc["cusum_holdoff_s"])
             self.a_lp = filter_gain(dt, sc["reinit_tau_s"])
+            self.a_in = self.rf.g
             self.U_filt_min = sc["U_filt_min"]
+
+    def _gear_table(self, nu, test: str) -> list[float]:
+        if isinstance(nu, (int, float)):
+            return [float(nu)] * (self.n_gears + 1)
+        if not isinstance(nu, list) or len(nu) != self.n_gears + 1:
+            raise CalibrationError(f"calibration: system{self.number}.tests.{test}.nu: expected a "
+                                   f"number or {self.n_gears + 1} numbers (no gear, gears 1..{self.n_gears})")
+        return [float(v) for v in nu]
 
     def init_state(self) -> dict:
         return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,
-                "valid": [False] * self.n_tests, **self.init_residual_state()}
+                "valid": [False] * self.n_tests, "failed": 0, **self.init_residual_state()}
 
     def init_residual_state(self) -> dict:
         return {}
@@ -64,21 +82,31 @@ class DiagnosisSystem:
                   ) -> tuple[list[float], list[bool]]:
         raise NotImplementedError
 
+    def speed_filters(self, s: dict, w_gb: float) -> None:
+        """w_gb through the input filter and the low-pass of (4.7); both always run,
+        as w_gb = w_gb,sens holds even while the model is not valid (spec 4.5.2)."""
+        if s["w_lp"] is None:
+            s["w_lp"] = s["w_in"] = w_gb
+        s["w_in"] += self.a_in * (w_gb - s["w_in"])
+        s["w_lp"] += self.a_lp * (w_gb - s["w_lp"])
+
     def dynamic_usable(self, usable: frozenset[str]) -> bool:
         """All messages the dynamic tests read are fresh (else they re-initialise)."""
         return all(self.needs[self.test_names.index(t)] <= usable for t in self.dynamic)
 
     def step(self, state: dict, x: dict[str, float], usable: frozenset[str]) -> Outputs:
         r, valid = self.residuals(state, x, usable)
-        T, alarmed, tests = state["T"], 0, []
+        gear = min(max(int(round(x["gear"])), 0), self.n_gears)
+        T, alarmed, tests = state["T"], state["failed"] if self.latch else 0, []
         for k in range(self.n_tests):
             ok = valid[k] and self.needs[k] <= usable
             if ok:
-                T[k] = cusum_step(T[k], r[k], self.nu[k])
-            alarm = T[k] > self.J[k]
-            if alarm:
+                T[k] = cusum_step(T[k], r[k], self.nu[k][gear])
+            if T[k] > self.J[k]:
                 alarmed |= 1 << k
             state["r"][k], state["valid"][k] = r[k], ok
-            tests.append({"valid": ok, "alarm": alarm, "T_over_J": T[k] / self.J[k],
+            tests.append({"valid": ok, "alarm": bool(alarmed >> k & 1), "T_over_J": T[k] / self.J[k],
                           "r": r[k], "T": T[k]})
-        return Outputs(tests, candidates(alarmed, self.masks, self.all_faults), alarmed)
+        if self.latch:
+            state["failed"] = alarmed
+        return Outputs(tests, candidates(alarmed, self.masks, self.all_faults), alarmed, gear)

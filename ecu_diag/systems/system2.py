@@ -9,9 +9,10 @@ T4  the same balance with T_em = k_i I_em, I_em = I_batt_sens U_batt / |U_filt|,
     U_filt = 1/(0.1 s + 1) U_em_sens, U_batt = n U_oc(SoC) - n R_i I_batt_sens;
     not valid when |U_filt| < 1 V                                     (f_em_ki, f_batt_sc, f_U_em_sens)
 T3 and T4 are valid with a gear selected and the clutch engaged from 3 s after
-engagement, re-initialised by (4.7), and their CUSUM waits 10 s more.
-State: filters [V], residual states x [N m], engaged-tick counter, w_gb low-pass
-[rad/s], fuel used [kg] (for the mass), CUSUM quantities.
+engagement, re-initialised by (4.7), and their CUSUM waits 10 s more; w_gb and b
+enter them through the input filter of ecu_diag.driveline.
+State: filters [V], residual states [x, b_f] [N m], engaged-tick counter, w_gb
+filters [rad/s], fuel used [kg] (for the mass), CUSUM quantities.
 """
 
 from __future__ import annotations
@@ -33,15 +34,15 @@ class System2(DiagnosisSystem):
     }
 
     def init_residual_state(self) -> dict:
-        return {"Uf_c": None, "Uf_s": None, "x3": 0.0, "x4": 0.0, "engaged": 0,
-                "w_lp": 0.0, "fuel": 0.0}
+        return {"Uf_c": None, "Uf_s": None, "x3": [0.0, 0.0], "x4": [0.0, 0.0], "engaged": 0,
+                "w_lp": None, "w_in": None, "fuel": 0.0}
 
     def residuals(self, s, x, usable):
         if s["Uf_c"] is None:
-            s["Uf_c"], s["Uf_s"], s["w_lp"] = x["U_em_control"], x["U_em"], x["w_gb"]
+            s["Uf_c"], s["Uf_s"] = x["U_em_control"], x["U_em"]
         s["Uf_c"] += self.aU * (x["U_em_control"] - s["Uf_c"])
         s["Uf_s"] += self.aU * (x["U_em"] - s["Uf_s"])
-        s["w_lp"] += self.a_lp * (x["w_gb"] - s["w_lp"])        # for (4.7), always running
+        self.speed_filters(s, x["w_gb"])
         gear = int(round(x["gear"]))
         in_gear = 1 <= gear <= len(self.ratios)
         u_gb = self.ratios[gear - 1] if in_gear else 0.0
@@ -60,15 +61,15 @@ class System2(DiagnosisSystem):
         ok4 = abs(s["Uf_s"]) >= self.U_filt_min
         if model_ok:
             a = self.dl.a(gear, m)
-            if start:
-                s["x3"] = s["x4"] = self.rf.init(a, s["w_lp"])
             T_ice = self.dl.T_ice(x["ice_controller"], x["w_ice"])
             T_em3 = (s["Uf_c"] * self.k_i - w_em * self.k_a * self.k_i) / self.R
             b3 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em3, x["T_brake_control"])
-            s["x3"], r3 = self.rf.step(s["x3"], a, b3, w_gb)
             U_b = E_oc - self.R_pack * x["I_batt"]
             Uf = abs(s["Uf_s"]) if ok4 else 1.0      # 1 V instead of |U_filt| below 1 V
             T_em4 = self.k_i * x["I_batt"] * U_b / Uf
             b4 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em4, x["T_brake_control"])
-            s["x4"], r4 = self.rf.step(s["x4"], a, b4, w_gb)
+            if start:
+                s["x3"], s["x4"] = self.rf.init(a, s["w_lp"], b3), self.rf.init(a, s["w_lp"], b4)
+            r3 = self.rf.step(s["x3"], a, b3, s["w_in"])
+            r4 = self.rf.step(s["x4"], a, b4, s["w_in"])
         return [r1, r2, r3, r4], [True, in_gear, update, update and ok4]

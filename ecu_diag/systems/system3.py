@@ -17,8 +17,10 @@ T6  (4.2) with the shaft speed from the EM, w_em = (U_filt - I_em R_em) / k_a, I
     not valid when |U_filt| < 1 V                              (f_em_ki, f_em_R, f_pe, f_batt_sc, _b)
 T2-T6 are valid with a gear selected and the clutch engaged from 3 s after
 engagement; the dynamic T3-T6 are re-initialised by (4.7) and their CUSUM waits 10 s
-more. SoC is the bus's SoC_est (the previous-sample I_batt of the spec is not needed).
-State: one filter [V], residual states x (T4: four) [N m], counters, low-passes, fuel.
+more; their speed and b enter through the input filter of ecu_diag.driveline.
+SoC is the bus's SoC_est (the previous-sample I_batt of the spec is not needed).
+State: one filter [V], residual states [x, b_f] (T4: four) [N m], counters, speed
+filters [rad/s], fuel [kg].
 """
 
 from __future__ import annotations
@@ -44,15 +46,16 @@ class System3(DiagnosisSystem):
     }
 
     def init_residual_state(self) -> dict:
-        return {"Uf": None, "x3": 0.0, "x4": [0.0] * 4, "x5": 0.0, "x6": 0.0, "engaged": 0,
-                "w_lp": 0.0, "fuel": 0.0}
+        return {"Uf": None, "x3": [0.0, 0.0], "x4": [[0.0, 0.0] for _ in range(4)],
+                "x5": [0.0, 0.0], "x6": [0.0, 0.0], "w6_in": 0.0, "engaged": 0,
+                "w_lp": None, "w_in": None, "fuel": 0.0}
 
     def residuals(self, s, x, usable):
         if s["Uf"] is None:
-            s["Uf"], s["w_lp"] = x["U_em_control"], x["w_gb"]
+            s["Uf"] = x["U_em_control"]
         s["Uf"] += self.aU * (x["U_em_control"] - s["Uf"])
         Uf = s["Uf"]
-        s["w_lp"] += self.a_lp * (x["w_gb"] - s["w_lp"])
+        self.speed_filters(s, x["w_gb"])
         gear = int(round(x["gear"]))
         in_gear = 1 <= gear <= len(self.ratios)
         u_gb = self.ratios[gear - 1] if in_gear else 0.0
@@ -79,34 +82,38 @@ class System3(DiagnosisSystem):
             Uf_div = abs(Uf) if uf_ok else 1.0
             I_em5 = I_b * Ub / Uf_div
             w6 = (Uf - I_em5 * R) / k_a / (self.u_em * u_gb)        # w_gb from the EM
-            if start:
-                s["x3"] = s["x5"] = self.rf.init(a, s["w_lp"])
-                s["x4"] = [s["x3"]] * 4
-                s["x6"] = self.rf.init(a, w6)       # the model's speed, not a sensor's
+            s["w6_in"] = w6 if start else s["w6_in"] + self.a_in * (w6 - s["w6_in"])
             w_ice = u_gb * w_gb
             T_ice = self.dl.T_ice(x["ice_controller"], w_ice)
             brake = x["T_brake_control"]
 
             def b(T_em, wg=w_gb, wi=w_ice, Ti=T_ice):
                 return self.dl.b(gear, m, wg, wi, Ti, T_em, brake)
-            s["x3"], r3 = self.rf.step(s["x3"], a, b(k_i * (Uf - w_em * k_a) / R), w_gb)
+            w_in, w_lp = s["w_in"], s["w_lp"]
+            b3 = b(k_i * (Uf - w_em * k_a) / R)
+            b5 = b(k_i * I_em5)
+            T_ice6 = self.dl.T_ice(x["ice_controller"], u_gb * w6)
+            b6 = b(k_i * I_em5, w6, u_gb * w6, T_ice6)
             # T4: the four roots of (4.8), each filtered, the smallest valid one chosen
             P = ((U_oc - Ua / self.n) / self.R_i) * Ua / R
             h = w_em * k_a / (2.0 * R)
-            best = None
-            for j, (s1, s2) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+            b4 = []
+            for s1, s2 in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
                 disc = h * h + s2 * P
-                if disc < 0.0:
-                    s["x4"][j], _ = self.rf.step(s["x4"][j], a, b(0.0), w_gb)   # not valid
-                    continue
-                I_em = -h + s1 * math.sqrt(disc)
-                s["x4"][j], rj = self.rf.step(s["x4"][j], a, b(k_i * I_em), w_gb)
-                if best is None or abs(rj) < abs(best):
-                    best = rj
+                b4.append(b(k_i * (-h + s1 * math.sqrt(disc))) if disc >= 0.0 else None)
+            if start:
+                s["x3"], s["x5"] = self.rf.init(a, w_lp, b3), self.rf.init(a, w_lp, b5)
+                s["x4"] = [self.rf.init(a, w_lp, b(0.0) if bj is None else bj) for bj in b4]
+                s["x6"] = self.rf.init(a, w6, b6)       # the model's speed, not a sensor's
+            r3 = self.rf.step(s["x3"], a, b3, w_in)
+            best = None
+            for j, bj in enumerate(b4):
+                rj = self.rf.step(s["x4"][j], a, b(0.0) if bj is None else bj, w_in)
+                if bj is not None and (best is None or abs(rj) < abs(best)):
+                    best = rj                       # a root with disc < 0 is not valid
             ok4 = best is not None
             r4 = best if ok4 else 0.0
-            s["x5"], r5 = self.rf.step(s["x5"], a, b(k_i * I_em5), w_gb)
-            T_ice6 = self.dl.T_ice(x["ice_controller"], u_gb * w6)
-            s["x6"], r6 = self.rf.step(s["x6"], a, b(k_i * I_em5, w6, u_gb * w6, T_ice6), w6)
+            r5 = self.rf.step(s["x5"], a, b5, w_in)
+            r6 = self.rf.step(s["x6"], a, b6, s["w6_in"])
         return ([r1, r2, r3, r4, r5, r6],
                 [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok])

@@ -1,0 +1,113 @@
+"""The choices beyond the spec in the diagnosis systems, each against what it claims:
+the input filter of (4.3)-(4.6), re-initialisation with r = 0, nu scheduled on the gear,
+latched alarms, and the calibration rule that writes the gear tables."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from ecu_diag.calibration import load_calibration
+from ecu_diag.driveline import ResidualFilter
+from ecu_diag.systems.system1 import System1
+from evaluation.calibrate import MIN_TICKS, N_GEARS, derive
+
+DT = 0.0125
+CAL = load_calibration()
+
+
+def _run_filter(tau, w, b, a=1500.0, alpha=0.1):
+    rf = ResidualFilter(alpha, DT, tau)
+    g = rf.g
+    w_in = w[0]
+    st = rf.init(a, w_in, b[0])
+    out = []
+    for wk, bk in zip(w, b):
+        w_in += g * (wk - w_in)
+        out.append(rf.step(st, a, bk, w_in))
+    return np.array(out)
+
+
+def test_a_consistent_acceleration_gives_no_residual_with_or_without_the_input_filter():
+    a, n = 1500.0, 4000
+    t = np.arange(n) * DT
+    w = 50.0 + 2.0 * t                         # w' = 2 rad/s^2, so b = -a w' balances (4.2)
+    b = np.full(n, -a * 2.0)
+    for tau in (0.0, 0.5):
+        r = _run_filter(tau, w, b, a)
+        # the start has faded; left are the holds of w over a tick, each alpha a w' dt / 2
+        # = 1.9 N m (one in (4.5), one in the input filter)
+        assert np.abs(r[-800:]).max() < 2.5 * (2 if tau else 1)
+
+
+def test_the_input_filter_cuts_the_speed_sensor_noise_in_the_residual():
+    rng = np.random.default_rng(0)
+    n = 40000
+    w = 100.0 + 2.0 * rng.standard_normal(n)   # sigma 2 rad/s: power 0.05 at 80 Hz (NOTES.md)
+    b = np.zeros(n)
+    spec = _run_filter(0.0, w, b)[800:].std()
+    filtered = _run_filter(0.5, w, b)[800:].std()
+    assert spec > 250.0                         # alpha a sigma = 300 N m of white noise
+    assert filtered < spec / 5
+
+
+def test_an_offset_in_b_comes_through_whole_after_both_poles():
+    n = 8000
+    r = _run_filter(0.5, np.full(n, 80.0), np.r_[np.zeros(800), np.full(n - 800, 100.0)])
+    assert abs(r[-1] - 100.0) < 1.0            # static gain 1: a fault in b is seen in full
+
+
+def _system1(latch: bool, nu_by_gear=None):
+    cal = copy.deepcopy(CAL)
+    cal["system1"]["latch_alarms"] = latch
+    for t in cal["system1"]["tests"].values():
+        t["nu"], t["J"] = 1.0, 10.0
+    if nu_by_gear is not None:
+        cal["system1"]["tests"]["T1"]["nu"] = nu_by_gear
+    msgs = {s: "M" for s in ("U_em_control", "U_em", "T_em", "w_gb", "gear", "I_em", "I_batt",
+                              "SoC_est")}
+    return System1(cal, msgs, DT)
+
+
+def _inputs(r1: float, gear: int = 3) -> dict:
+    return {"U_em_control": 100.0 + r1, "U_em": 100.0, "T_em": 0.0, "w_gb": 0.0, "gear": gear,
+            "I_em": 0.0, "I_batt": 0.0, "SoC_est": 0.5}
+
+
+def test_a_latched_alarm_stays_when_the_test_quantity_falls_back():
+    for latch in (True, False):
+        d = _system1(latch)
+        st = d.init_state()
+        for _ in range(20):
+            out = d.step(st, _inputs(5.0), frozenset({"M"}))   # s = 4 a tick: T passes J = 10
+        assert out.tests[0]["alarm"]
+        for _ in range(200):
+            out = d.step(st, _inputs(0.0), frozenset({"M"}))   # T decays to 0
+        assert out.tests[0]["T"] == 0.0
+        assert out.tests[0]["alarm"] is latch
+
+
+def test_nu_follows_the_selected_gear():
+    table = [100.0] * (N_GEARS + 1)
+    table[5] = 1.0
+    d = _system1(False, table)
+    for gear, alarms in ((5, True), (4, False)):
+        st = d.init_state()
+        for _ in range(20):
+            out = d.step(st, _inputs(5.0, gear), frozenset({"M"}))
+        assert out.gear == gear and out.tests[0]["alarm"] is alarms
+
+
+def test_calibration_gives_each_gear_its_own_percentile_and_sparse_gears_the_overall_one():
+    rng = np.random.default_rng(1)
+    n = 20 * MIN_TICKS
+    gear = np.where(np.arange(n) < n // 2, 2, 9)
+    gear[:MIN_TICKS // 2] = 11                  # too few ticks in 11 for its own percentile
+    r = (rng.standard_normal(n) * np.where(gear == 2, 10.0, 1.0))[:, None]
+    valid = np.ones((n, 1), bool)
+    nu, J = derive([(r, valid, ["T1"], gear)])["T1"]
+    assert 20.0 < nu[2] < 30.0 and 2.0 < nu[9] < 3.0           # 2.58 sigma
+    overall = float(np.quantile(np.abs(r[:, 0]), 0.99))
+    assert nu[11] == overall and nu[0] == overall
+    assert J >= 2.0 * max(nu)
