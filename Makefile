@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_ecu.py --system 1
 	$(BIN)/python benchmarks/bench_ecu.py --system 3
 	$(BIN)/python benchmarks/bench_loop.py
+	$(BIN)/python -m evaluation.complexity
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -51,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
     ev.add_argument("--vehicle", nargs="+", default=[], metavar="SECTION.NAME=VALUE",
                     help="truck parameter overrides for every run, e.g. controller.em_share=1.0")
+    ev.add_argument("--calibration", type=Path, help="ECU calibration to evaluate (default: shipped)")
     st = sub.add_parser("structure", help="structural analysis of the truck model with the Fault "
                         "Diagnosis Toolbox: MSOs, isolability, sensor placement, and the tests "
                         "checked against the decision structure (off-board design tool)")
@@ -105,7 +106,7 @@ def _evaluate(args) -> int:
         except ValueError:
             raise ValueError(f"--vehicle {item}: {value!r} is not a number") from None
     rows = evaluate(args.systems, args.scenarios, seeds, args.report,
-                    ProgressBar("evaluation runs"), args.workers, vehicle)
+                    ProgressBar("evaluation runs"), args.workers, vehicle, args.calibration)
     fa = sum(r["false_alarm"] for r in rows)
     print(f"{len(rows)} runs, {fa} with a false alarm; report in {args.report}/report.md")
     return 0

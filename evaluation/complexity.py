@@ -52,7 +52,8 @@ def measure(systems=(1, 2, 3), seconds: float = 300.0) -> list[dict]:
             d.step(state, t.values, usable)
             costs.append((time.perf_counter() - t0) * 1e6)
         costs.sort()
-        rows.append({"system": n, "tests": d.n_tests, "states": _count_scalars(state) - 2 * d.n_tests,
+        rows.append({"system": n, "tests": d.n_tests, "states": _count_scalars(state) - 2 * d.n_tests
+                     + sum(g < 1.0 for g in d.r_gain),      # r kept only where low-passed
                      "dynamic_tests": len(d.dynamic),
                      "step_us_p50": round(statistics.median(costs), 1),
                      "step_us_p99": round(costs[int(0.99 * len(costs))], 1)})

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ecu_diag.calibration import load_calibration
 from ecu_diag.isolation import names
 from evaluation.loop import Trace, run_loop
 from evaluation.scenarios import SYSTEM_NOISE
@@ -71,9 +72,9 @@ def _scenario(path: Path, system: int, seed: int, vehicle: dict | None = None) -
 
 
 def run_job(job) -> dict:
-    system, path, seed, vehicle = job
+    system, path, seed, vehicle, calibration = job
     sc = _scenario(path, system, seed, vehicle)
-    tr = run_loop(sc, system)
+    tr = run_loop(sc, system, load_calibration(calibration))
     return {"row": summarize(tr, sc, system), "trace": tr}
 
 
@@ -108,10 +109,13 @@ def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
 
 
 def evaluate(systems, scenarios, seeds, report_dir: Path, progress=None,
-             workers: int = 2, vehicle: dict | None = None) -> list[dict]:
-    """``vehicle``: parameter overrides for every run, {section: {name: value}}."""
+             workers: int = 2, vehicle: dict | None = None,
+             calibration: Path | None = None) -> list[dict]:
+    """``vehicle``: parameter overrides for every run, {section: {name: value}};
+    ``calibration``: the ECU's calibration file (default: the shipped one)."""
+    load_calibration(calibration)                 # a bad file fails here, before any run
     report_dir.mkdir(parents=True, exist_ok=True)
-    todo = [(*job, vehicle) for job in jobs(systems, scenarios, seeds)]
+    todo = [(*job, vehicle, calibration) for job in jobs(systems, scenarios, seeds)]
     rows, figures = [], {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for i, res in enumerate(pool.map(run_job, todo)):

@@ -55,3 +55,11 @@ def test_calibrate_writes_gear_tables_and_prints_their_range(tmp_path, monkeypat
     assert "system 1 T2: nu = 0..12 by gear, J = 99" in capsys.readouterr().out
     t2 = load_calibration(target)["system1"]["tests"]["T2"]
     assert t2["nu"] == nu and t2["J"] == 99.0
+
+
+def test_evaluate_with_a_missing_calibration_file_says_so_before_any_run(tmp_path):
+    p = _run("ecu_diag", "evaluate", "--systems", "1", "--scenarios", "scenarios/paper/fault_free.toml",
+             "--seeds", "1", "--report", str(tmp_path / "r"), "--calibration", "/no/such.toml")
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert "/no/such.toml" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()

@@ -40,5 +40,5 @@ def test_calibration_model_equals_the_trucks_nominal_data():
     em, bat = p["electricmotor"], p["buffer"]
     assert (m["k_i"], m["k_a"], m["R_em"], m["tau_U"]) == (em["k_i"], em["k_a"], em["R_em"], em["tau_U"])
     assert m["ratios"] == p["gearbox"]["ratios"] and m["u_em"] == p["mechanicaljoin"]["u_em"]
-    assert (m["n_cells"], m["R_i"]) == (bat["n_cells"], bat["R_i"])
+    assert (m["n_cells"], m["R_i"], m["C_batt"]) == (bat["n_cells"], bat["R_i"], bat["cell_capacity"])
     assert m["soc_table"] == bat["soc_table"] and m["U_oc_table"] == bat["U_oc_table"]

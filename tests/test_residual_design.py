@@ -111,3 +111,29 @@ def test_calibration_gives_each_gear_its_own_percentile_and_sparse_gears_the_ove
     overall = float(np.quantile(np.abs(r[:, 0]), 0.99))
     assert nu[11] == overall and nu[0] == overall
     assert J >= 2.0 * max(nu)
+
+
+def test_a_low_passed_residual_starts_on_its_first_valid_value_then_follows_the_filter():
+    d = _system1(False)
+    d.r_gain[0] = g = 1.0 - np.exp(-DT / 0.1)       # as lowpass_tau_s = 0.1 in the calibration
+    st = d.init_state()
+    assert d.step(st, _inputs(5.0), frozenset({"M"})).tests[0]["r"] == 5.0
+    r = d.step(st, _inputs(0.0), frozenset({"M"})).tests[0]["r"]
+    assert abs(r - 5.0 * (1.0 - g)) < 1e-12
+
+
+def test_the_extra_test_T7_of_system3_runs_only_when_enabled():
+    from ecu_diag.systems.system3 import System3
+    for enabled in (True, False):
+        cal = copy.deepcopy(CAL)
+        for t in cal["system3"]["tests"].values():
+            t["nu"], t["J"] = 1.0, 10.0
+        cal["system3"]["tests"]["T7"]["enabled"] = enabled
+        d = System3(cal, {s: "M" for r in System3.reads.values() for s in r}, DT)
+        names = ["T1", "T2", "T3", "T4", "T5", "T6"] + (["T7"] if enabled else [])
+        assert d.test_names == names and d.t7 is enabled
+        x = {s: 0.0 for r in System3.reads.values() for s in r} | {"SoC_est": 0.5, "gear": 6.0,
+                                                                  "clutch": 1.0, "w_gb": 50.0}
+        st = d.init_state()
+        out = d.step(st, x, frozenset({"M"}))
+        assert len(out.tests) == len(names)

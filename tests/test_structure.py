@@ -137,7 +137,8 @@ def test_sensor_placement_claims_of_the_spec(placement):
 def test_system3_msos_that_tell_f_em_ki_from_f_w_gb_sens(analyses):
     s = analyses[3]["separating_msos"][0]
     assert s["faults"] == ["f_em_ki", "f_w_gb_sens"]
-    assert s["tests_reacting_to_a_not_b"] == ["T6"]
+    # the spec's T6 and the extra T7 built from MSO 45 (calibration [system3.tests.T7])
+    assert s["tests_reacting_to_a_not_b"] == ["T6", "T7"]
     assert s["n_msos_a_not_b"] == 7
     assert s["test_selection"] == sorted([d["mso_index"]] for d in s["msos"])
     for d in s["msos"]:
@@ -163,8 +164,8 @@ def test_structure_command_writes_json_and_figures(tmp_path, capsys):
                 "decision_structure", "structural_signature", "exceptions", "separating_msos",
                 "sensor_placement"):
         assert key in r
-    assert set(r["decision_structure"]) == set(r["structural_signature"]) == {f"T{k}" for k in range(1, 7)}
-    assert set(r["exceptions"]) == {"T6"}
+    assert set(r["decision_structure"]) == set(r["structural_signature"]) == {f"T{k}" for k in range(1, 8)}
+    assert set(r["exceptions"]) == {"T6", "T7"}
     assert sorted(p.name for p in (tmp_path / "fig").iterdir()) == [
         "isolability_system3.png", "mso_sizes_system3.png", "structure_system3.png"]
 

@@ -29,11 +29,6 @@ def test_no_alarm_over_a_fault_free_ftp75():
     assert not row["false_alarm"] and row["confirmed_dtcs"] == []
 
 
-# f_em_ki: after 400 s of FTP75 the SoC sits in the 0.02 ramp above SoC_ref, the EM gives
-# 40-90 Nm, and the halved torque hides under T2's offset until about 418 s (README).
-ISOLATED_WITHIN_S = {"f_em_ki": 20.0}
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("fault", list(FAULTS))
 def test_each_fault_is_detected_isolated_and_its_dtc_confirmed(fault):
@@ -41,7 +36,9 @@ def test_each_fault_is_detected_isolated_and_its_dtc_confirmed(fault):
     assert not row["false_alarm"]
     assert row["detection_time_s"] is not None and row["detection_time_s"] - 400 < 5.0
     assert row["first_isolation_time_s"] is not None
-    assert row["first_isolation_time_s"] - 400 < ISOLATED_WITHIN_S.get(fault, 5.0)
+    assert row["first_isolation_time_s"] - 400 < 5.0
+    if fault != "f_em_R":     # at 422 s T4 alarms too under -680 N m regeneration (README)
+        assert row["isolation_time_s"] == row["first_isolation_time_s"]     # it stays (latched)
     assert [c["dtc"] for c in row["confirmed_dtcs"]] == [fault]
 
 

@@ -7,6 +7,9 @@ alarms, and the candidates from the decision structure in the calibration.
 Two choices beyond the spec, both calibration data:
 - nu is scheduled on the selected gear (a table of n_gears + 1 entries, index 0 for no
   gear): the noise of a residual that uses w_em = u_em u_gb w_gb,sens grows with u_gb.
+- `lowpass_tau_s` of a test: its residual goes through 1/(tau p + 1) over its valid
+  ticks before the CUSUM (restarted on the residual when the test becomes valid); the
+  outputs' r is the filtered one, the one the CUSUM and the calibration see.
 - `latch_alarms`: a test that has alarmed stays alarmed for the rest of the operation
   cycle (ISO 14229-1 testFailedThisOperationCycle), so a fault that is seen only while
   the EM works is not forgotten while it idles. T itself is the spec's CUSUM.
@@ -31,9 +34,15 @@ class DiagnosisSystem:
     def __init__(self, calibration: dict, signal_message: dict[str, str], dt: float):
         sc = calibration[f"system{self.number}"]
         self.faults: list[str] = sc["faults"]
-        self.test_names = list(sc["tests"])
-        self.n_tests = len(self.test_names)
         tests = sc["tests"]
+        # a test with `enabled = false` in the calibration is not run (an extra test's switch)
+        self.test_names = [t for t in tests if tests[t].get("enabled", True)]
+        self.n_tests = len(self.test_names)
+        order = list(self.reads)                 # the order residuals() returns its tests in
+        unknown = [t for t in self.test_names if t not in order]
+        if unknown:
+            raise CalibrationError(f"calibration: system{self.number} has no test {', '.join(unknown)}")
+        self._pick = [order.index(t) for t in self.test_names]
         self.structure = {t: tests[t]["faults"] for t in self.test_names}
         self.masks = fault_masks(self.faults, self.structure, self.test_names)
         self.all_faults = (1 << len(self.faults)) - 1
@@ -44,6 +53,8 @@ class DiagnosisSystem:
         self.n_gears = len(calibration["model"]["ratios"])
         self.nu = [self._gear_table(tests[t]["nu"], t) for t in self.test_names]
         self.J = [float(tests[t]["J"]) for t in self.test_names]
+        self.r_gain = [filter_gain(dt, tests[t]["lowpass_tau_s"]) if tests[t].get("lowpass_tau_s", 0.0) > 0.0
+                       else 1.0 for t in self.test_names]
         self.latch = bool(sc.get("latch_alarms", False))
         self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
         self.model = m = calibration["model"]
@@ -72,6 +83,7 @@ class DiagnosisSystem:
         return [float(v) for v in nu]
 
     def init_state(self) -> dict:
+        # r and valid are also the previous tick's: a residual's low-pass restarts on becoming valid
         return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,
                 "valid": [False] * self.n_tests, "failed": 0, **self.init_residual_state()}
 
@@ -92,21 +104,27 @@ class DiagnosisSystem:
 
     def dynamic_usable(self, usable: frozenset[str]) -> bool:
         """All messages the dynamic tests read are fresh (else they re-initialise)."""
-        return all(self.needs[self.test_names.index(t)] <= usable for t in self.dynamic)
+        return all(self.needs[self.test_names.index(t)] <= usable
+                   for t in self.dynamic if t in self.test_names)
 
     def step(self, state: dict, x: dict[str, float], usable: frozenset[str]) -> Outputs:
-        r, valid = self.residuals(state, x, usable)
+        r_all, valid_all = self.residuals(state, x, usable)
+        r = [r_all[i] for i in self._pick]
+        valid = [valid_all[i] for i in self._pick]
         gear = min(max(int(round(x["gear"])), 0), self.n_gears)
         T, alarmed, tests = state["T"], state["failed"] if self.latch else 0, []
         for k in range(self.n_tests):
             ok = valid[k] and self.needs[k] <= usable
+            rk = r[k]
             if ok:
-                T[k] = cusum_step(T[k], r[k], self.nu[k][gear])
+                if state["valid"][k]:
+                    rk = state["r"][k] + self.r_gain[k] * (rk - state["r"][k])
+                T[k] = cusum_step(T[k], rk, self.nu[k][gear])
             if T[k] > self.J[k]:
                 alarmed |= 1 << k
-            state["r"][k], state["valid"][k] = r[k], ok
+            state["r"][k], state["valid"][k] = rk, ok
             tests.append({"valid": ok, "alarm": bool(alarmed >> k & 1), "T_over_J": T[k] / self.J[k],
-                          "r": r[k], "T": T[k]})
+                          "r": rk, "T": T[k]})
         if self.latch:
             state["failed"] = alarmed
         return Outputs(tests, candidates(alarmed, self.masks, self.all_faults), alarmed, gear)

@@ -15,12 +15,17 @@ T5  (4.2) with T_em = k_i I_batt U_batt / |U_filt|, I_batt = (n U_oc - U_batt)/(
 T6  (4.2) with the shaft speed from the EM, w_em = (U_filt - I_em R_em) / k_a, I_em as
     in T5, w_gb = w_em / (u_em u_gb), and its derivative through the same transformation;
     not valid when |U_filt| < 1 V                              (f_em_ki, f_em_R, f_pe, f_batt_sc, _b)
-T2-T6 are valid with a gear selected and the clutch engaged from 3 s after
-engagement; the dynamic T3-T6 are re-initialised by (4.7) and their CUSUM waits 10 s
+T7  an extra test (issue 5; `enabled` in the calibration): T6 with I_batt from the battery
+    controller's SoC_est, I_batt = -C_batt dSoC_est/dt through a filtered derivative, and
+    U_batt = n U_oc(SoC) - n R_i I_batt from the model: no voltage sensor. It is MSO 45 of
+    `ecu-diag structure --system 3`, sensitive to f_em_ki and not to f_w_gb_sens, which
+    T3-T5 cannot separate; not valid when |U_filt| < 1 V   (f_em_ki, f_em_R, f_pe, f_batt_sc)
+T2-T7 are valid with a gear selected and the clutch engaged from 3 s after
+engagement; the dynamic T3-T7 are re-initialised by (4.7) and their CUSUM waits 10 s
 more; their speed and b enter through the input filter of ecu_diag.driveline.
 SoC is the bus's SoC_est (the previous-sample I_batt of the spec is not needed).
 State: one filter [V], residual states [x, b_f] (T4: four) [N m], counters, speed
-filters [rad/s], fuel [kg].
+filters [rad/s], fuel [kg], the SoC_est low-pass of T7's derivative [-].
 """
 
 from __future__ import annotations
@@ -28,12 +33,12 @@ from __future__ import annotations
 import math
 
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import interp
+from ecu_diag.truck_model import filter_gain, interp
 
 
 class System3(DiagnosisSystem):
     number = 3
-    dynamic = ("T3", "T4", "T5", "T6")
+    dynamic = ("T3", "T4", "T5", "T6", "T7")
     _common = ("w_gb", "gear", "clutch", "U_em_control", "ice_controller", "T_brake_control",
                "SoC_est")
     reads = {
@@ -43,17 +48,29 @@ class System3(DiagnosisSystem):
         "T4": _common + ("U_batt_a",),
         "T5": _common + ("U_batt_b",),
         "T6": _common + ("U_batt_b",),
+        "T7": _common,
     }
+
+    def __init__(self, calibration, signal_message, dt):
+        super().__init__(calibration, signal_message, dt)
+        self.t7 = "T7" in self.test_names
+        self.C_batt = calibration["model"]["C_batt"] * 3600.0          # [A s]
+        self.tau_soc = calibration["system3"]["soc_derivative_tau_s"]
+        self.a_soc = filter_gain(dt, self.tau_soc)
 
     def init_residual_state(self) -> dict:
         return {"Uf": None, "x3": [0.0, 0.0], "x4": [[0.0, 0.0] for _ in range(4)],
-                "x5": [0.0, 0.0], "x6": [0.0, 0.0], "w6_in": 0.0, "engaged": 0,
+                "x5": [0.0, 0.0], "x6": [0.0, 0.0], "w6_in": 0.0, "x7": [0.0, 0.0], "w7_in": 0.0,
+                "soc_lp": None, "engaged": 0,
                 "w_lp": None, "w_in": None, "fuel": 0.0}
 
     def residuals(self, s, x, usable):
         if s["Uf"] is None:
             s["Uf"] = x["U_em_control"]
         s["Uf"] += self.aU * (x["U_em_control"] - s["Uf"])
+        if s["soc_lp"] is None:
+            s["soc_lp"] = x["SoC_est"]
+        s["soc_lp"] += self.a_soc * (x["SoC_est"] - s["soc_lp"])
         Uf = s["Uf"]
         self.speed_filters(s, x["w_gb"])
         gear = int(round(x["gear"]))
@@ -72,7 +89,7 @@ class System3(DiagnosisSystem):
         I_em2 = (Uf - w_em * k_a) / R
         I_b2 = I_em2 * abs(Uf) / max(self.U_min, Ub)
         r2 = self.n * U_oc - self.n * self.R_i * I_b2 - Ub
-        r3 = r4 = r5 = r6 = 0.0
+        r3 = r4 = r5 = r6 = r7 = 0.0
         ok4 = False
         if model_ok:
             s["fuel"] += self.dl.fuel_rate(x["ice_controller"], u_gb * w_gb) * self.dt
@@ -115,5 +132,17 @@ class System3(DiagnosisSystem):
             r4 = best if ok4 else 0.0
             r5 = self.rf.step(s["x5"], a, b5, w_in)
             r6 = self.rf.step(s["x6"], a, b6, s["w6_in"])
-        return ([r1, r2, r3, r4, r5, r6],
-                [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok])
+            if self.t7:
+                # dSoC/dt = (SoC - SoC_lp) / tau: the derivative of 1/(tau p + 1), no difference
+                I_b7 = -self.C_batt * (x["SoC_est"] - s["soc_lp"]) / self.tau_soc
+                U_b7 = max(self.U_min, self.n * U_oc - self.R_pack * I_b7)
+                I_em7 = I_b7 * U_b7 / Uf_div
+                w7 = (Uf - I_em7 * R) / k_a / (self.u_em * u_gb)
+                b7 = b(k_i * I_em7, w7, u_gb * w7, self.dl.T_ice(x["ice_controller"], u_gb * w7))
+                s["w7_in"] = w7 if start else s["w7_in"] + self.a_in * (w7 - s["w7_in"])
+                if start:
+                    s["x7"] = self.rf.init(a, w7, b7)
+                r7 = self.rf.step(s["x7"], a, b7, s["w7_in"])
+        return ([r1, r2, r3, r4, r5, r6, r7],
+                [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok,
+                 update and uf_ok and self.t7])
