@@ -30,21 +30,20 @@ def test_dynamic_tests_wait_3_s_after_engagement_and_10_s_more_for_the_cusum(sys
     assert start >= 1040
 
 
+def _first_alarm_s(tr, test: str) -> float:
+    return float(tr.tick[np.flatnonzero(tr.alarm[:, tr.test_names.index(test)])[0]] * tr.dt)
+
+
 def test_system2_power_electronics_fault_alarms_test_1_at_once():
     tr = _trace(2, "f_pe", 0.5)
-    t = tr.tick * tr.dt
-    k = tr.test_names.index("T1")
-    first = t[np.flatnonzero(tr.alarm[:, k])[0]]
-    assert 40.0 <= first < 41.0
-    assert not tr.alarm[t < 40.0].any()
+    assert 40.0 <= _first_alarm_s(tr, "T1") < 41.0
+    assert not tr.alarm[tr.tick * tr.dt < 40.0].any()
 
 
 def test_system3_voltage_sensor_fault_alarms_test_1_at_once():
     tr = _trace(3, "f_U_batt_sens_a", 20.0)
     t = tr.tick * tr.dt
-    k = tr.test_names.index("T1")
-    first = t[np.flatnonzero(tr.alarm[:, k])[0]]
-    assert 40.0 <= first < 41.0
+    assert 40.0 <= _first_alarm_s(tr, "T1") < 41.0
     cand = tr.candidates[np.searchsorted(t, 41.0)]
     assert cand and cand & ~((1 << tr.faults.index("f_U_batt_sens_a")) |
                              (1 << tr.faults.index("f_U_batt_sens_b"))) == 0

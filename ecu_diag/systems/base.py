@@ -57,6 +57,8 @@ class DiagnosisSystem:
                        else 1.0 for t in self.test_names]
         self.latch = bool(sc.get("latch_alarms", False))
         self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
+        self.dynamic_needs = frozenset().union(*(n for t, n in zip(self.test_names, self.needs)
+                                                 if t in self.dynamic))
         self.model = m = calibration["model"]
         self.dt = dt
         # the EM and battery constants every system's models use
@@ -104,8 +106,7 @@ class DiagnosisSystem:
 
     def dynamic_usable(self, usable: frozenset[str]) -> bool:
         """All messages the dynamic tests read are fresh (else they re-initialise)."""
-        return all(self.needs[self.test_names.index(t)] <= usable
-                   for t in self.dynamic if t in self.test_names)
+        return self.dynamic_needs <= usable
 
     def step(self, state: dict, x: dict[str, float], usable: frozenset[str]) -> Outputs:
         r_all, valid_all = self.residuals(state, x, usable)
