@@ -95,12 +95,16 @@ def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path
         while j < len(lines) and not lines[j].startswith("["):
             j += 1
         body = [ln for ln in lines[i + 1:j] if not re.match(r"(nu|J) = ", ln)]
-        while body and not body[-1].strip():
-            body.pop()
+        # blank lines and comments after the table's last key belong to what follows
+        end = len(body)
+        while end and (not body[end - 1].strip() or body[end - 1].lstrip().startswith("#")):
+            end -= 1
+        body, trailer = body[:end], [ln for ln in body[end:] if ln.strip()]
         unit = UNITS[system][test]
         table = ", ".join(f"{v:.4g}" for v in nu)
         body += [f'nu = {{ value = [{table}], unit = "{unit}", source = "{src}" }}',
                  f'J = {{ value = {J:.6g}, unit = "{unit} (CUSUM sum)", source = '
                  f'"ecu-diag calibrate: {MARGIN:g} x the largest fault-free T" }}', ""]
+        body += trailer
         lines[i + 1:j] = body
     path.write_text("\n".join(lines) + "\n")

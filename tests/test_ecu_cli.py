@@ -55,6 +55,10 @@ def test_calibrate_writes_gear_tables_and_prints_their_range(tmp_path, monkeypat
     assert "system 1 T2: nu = 0..12 by gear, J = 99" in capsys.readouterr().out
     t2 = load_calibration(target)["system1"]["tests"]["T2"]
     assert t2["nu"] == nu and t2["J"] == 99.0
+    # the last test's keys stay in its table, before the comment that opens the next one
+    text = target.read_text()
+    t4 = text[text.index("[system1.tests.T4]"):text.index("[system2]")]
+    assert t4.index("J = ") < t4.index("# Diagnosis system 2")
 
 
 def test_evaluate_with_a_missing_calibration_file_says_so_before_any_run(tmp_path):

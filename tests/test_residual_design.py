@@ -137,3 +137,54 @@ def test_the_extra_test_T7_of_system3_runs_only_when_enabled():
         st = d.init_state()
         out = d.step(st, x, frozenset({"M"}))
         assert len(out.tests) == len(names)
+
+
+def test_U_filt_is_the_filter_of_the_voltages_of_the_ticks_before():
+    # the plant samples T_em at the start of a tick, then applies that tick's U_em_control
+    # for the tick: T_em(t_k) follows U_filt(t_k), which has not seen U_em_control[k] yet
+    m = CAL["model"]
+    d = _system1(False)
+    st = d.init_state()
+    g = 1.0 - np.exp(-DT / m["tau_U"])
+    w_gb, gear = 40.0, 3
+    w_em = m["u_em"] * m["ratios"][gear - 1] * w_gb
+    U_filt, worst = 150.0, 0.0
+    for k in range(200):
+        U = 150.0 if k < 50 else 220.0                  # a step at tick 50
+        T_em = (U_filt - w_em * m["k_a"]) * m["k_i"] / m["R_em"]
+        x = _inputs(0.0, gear) | {"U_em_control": U, "U_em": U, "T_em": T_em, "w_gb": w_gb}
+        worst = max(worst, abs(d.step(st, x, frozenset({"M"})).tests[1]["r"]))
+        U_filt += g * (U - U_filt)
+    assert worst < 1e-9        # one tick early, the step alone gave 0.12 x 70 V x k_i / R_em
+
+
+def _system3(**inputs):
+    from ecu_diag.systems.system3 import System3
+    cal = copy.deepcopy(CAL)
+    for t in cal["system3"]["tests"].values():
+        t["nu"], t["J"] = 1e9, 1e12
+    d = System3(cal, {s: "M" for r in System3.reads.values() for s in r}, DT)
+    x = {s: 0.0 for r in System3.reads.values() for s in r} | {
+        "SoC_est": 0.5, "gear": 6.0, "clutch": 1.0, "w_gb": 50.0} | inputs
+    return d, x
+
+
+def test_system3_T4_is_not_valid_where_the_roots_of_4_8_are_left_to_the_noise():
+    from ecu_diag.truck_model import interp
+    m = CAL["model"]
+    n, R_i, R = m["n_cells"], m["R_i"], m["R_em"]
+    U_oc = interp(0.5, m["soc_table"], m["U_oc_table"])
+    w_em = m["u_em"] * m["ratios"][5] * 50.0
+    h = w_em * m["k_a"] / (2.0 * R)
+
+    def U_batt_for(P):          # P = (U_oc - U/n) U / (R_i R_em), solved for U near n U_oc
+        return float(n * (U_oc + np.sqrt(U_oc * U_oc - 4.0 * P * R_i * R / n)) / 2.0)
+
+    for P, posed in ((0.0, True), (-h * h, False), (-0.5 * h * h, True)):
+        U = U_batt_for(P)
+        d, x = _system3(U_batt_a=U, U_batt_b=U, U_em_control=150.0)
+        st = d.init_state()
+        for _ in range(round(14.0 / DT)):          # past the 3 s delay and the 10 s hold-off
+            out = d.step(st, x, frozenset({"M"}))
+        assert out.tests[2]["valid"]                 # T3: the model is valid
+        assert out.tests[3]["valid"] is posed        # T4: only where (4.8) is posed

@@ -37,8 +37,7 @@ def test_each_fault_is_detected_isolated_and_its_dtc_confirmed(fault):
     assert row["detection_time_s"] is not None and row["detection_time_s"] - 400 < 5.0
     assert row["first_isolation_time_s"] is not None
     assert row["first_isolation_time_s"] - 400 < 5.0
-    if fault != "f_em_R":     # at 422 s T4 alarms too under -680 N m regeneration (README)
-        assert row["isolation_time_s"] == row["first_isolation_time_s"]     # it stays (latched)
+    assert row["isolation_time_s"] == row["first_isolation_time_s"]     # it stays (latched)
     assert [c["dtc"] for c in row["confirmed_dtcs"]] == [fault]
 
 

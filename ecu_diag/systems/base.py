@@ -96,13 +96,24 @@ class DiagnosisSystem:
                   ) -> tuple[list[float], list[bool]]:
         raise NotImplementedError
 
-    def speed_filters(self, s: dict, w_gb: float) -> None:
-        """w_gb through the input filter and the low-pass of (4.7); both always run,
-        as w_gb = w_gb,sens holds even while the model is not valid (spec 4.5.2)."""
-        if s["w_lp"] is None:
-            s["w_lp"] = s["w_in"] = w_gb
-        s["w_in"] += self.a_in * (w_gb - s["w_in"])
-        s["w_lp"] += self.a_lp * (w_gb - s["w_lp"])
+    def voltage_filter(self, s: dict, key: str, u: float) -> float:
+        """U_filt of (2.3) at this tick's sampling instant: the 0.1 s filter (3.5) of the
+        voltages of the ticks before. The tick's U_em_control, sent with the sensors
+        sampled at the same instant, is applied from that instant on, so it enters the
+        state after; using it at once put U_filt one tick early (a residual error of
+        tau_U^-1 dt (U_em - U_filt) times the torque at every step of U_em)."""
+        y = u if s[key] is None else s[key]
+        s[key] = y + self.aU * (u - y)
+        return y
+
+    def speed_filters(self, s: dict, w: float, key_in: str = "w_in", key_lp: str = "w_lp") -> None:
+        """A speed through the input filter and the low-pass of (4.7), in s[key_in] and
+        s[key_lp]; both always run, as w_gb = w_gb,sens holds even while the model is
+        not valid (spec 4.5.2). System 3 also filters its EM-side speed estimates."""
+        if s[key_lp] is None:
+            s[key_lp] = s[key_in] = w
+        s[key_in] += self.a_in * (w - s[key_in])
+        s[key_lp] += self.a_lp * (w - s[key_lp])
 
     def dynamic_usable(self, usable: frozenset[str]) -> bool:
         """All messages the dynamic tests read are fresh (else they re-initialise)."""

@@ -38,10 +38,8 @@ class System2(DiagnosisSystem):
                 "w_lp": None, "w_in": None, "fuel": 0.0}
 
     def residuals(self, s, x, usable):
-        if s["Uf_c"] is None:
-            s["Uf_c"], s["Uf_s"] = x["U_em_control"], x["U_em"]
-        s["Uf_c"] += self.aU * (x["U_em_control"] - s["Uf_c"])
-        s["Uf_s"] += self.aU * (x["U_em"] - s["Uf_s"])
+        Uf_c = self.voltage_filter(s, "Uf_c", x["U_em_control"])
+        Uf_s = self.voltage_filter(s, "Uf_s", x["U_em"])
         self.speed_filters(s, x["w_gb"])
         gear = int(round(x["gear"]))
         in_gear = 1 <= gear <= len(self.ratios)
@@ -58,14 +56,14 @@ class System2(DiagnosisSystem):
         s["engaged"], model_ok, start, update = self.validity.step(
             s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
         r3 = r4 = 0.0
-        ok4 = abs(s["Uf_s"]) >= self.U_filt_min
+        ok4 = abs(Uf_s) >= self.U_filt_min
         if model_ok:
             a = self.dl.a(gear, m)
             T_ice = self.dl.T_ice(x["ice_controller"], x["w_ice"])
-            T_em3 = (s["Uf_c"] * self.k_i - w_em * self.k_a * self.k_i) / self.R
+            T_em3 = (Uf_c * self.k_i - w_em * self.k_a * self.k_i) / self.R
             b3 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em3, x["T_brake_control"])
             U_b = E_oc - self.R_pack * x["I_batt"]
-            Uf = abs(s["Uf_s"]) if ok4 else 1.0      # 1 V instead of |U_filt| below 1 V
+            Uf = abs(Uf_s) if ok4 else 1.0      # 1 V instead of |U_filt| below 1 V
             T_em4 = self.k_i * x["I_batt"] * U_b / Uf
             b4 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em4, x["T_brake_control"])
             if start:

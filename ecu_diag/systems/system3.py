@@ -8,13 +8,17 @@ T3  (4.2) with T_em from (2.3), T_ice from the fuel command at w_ice = u_gb w_gb
                                                                (f_em_ki, f_em_R, f_pe, f_w_gb_sens)
 T4  (4.2) with T_em = k_i I_em, I_em the four roots of (4.8) from I_batt U_batt,
     I_batt = (U_oc - U_batt / n) / R_i, U_batt = U_batt_sens_a; each root's residual
-    filtered by (4.3)-(4.6), the smallest valid one chosen (a root with a negative
-    discriminant is not valid)                                 (f_em_ki, f_em_R, f_batt_sc, f_w_gb_sens, _a)
+    filtered by (4.3)-(4.6), the smallest real one chosen. Beyond the spec: T4 is not
+    valid while a discriminant h^2 +- P is within 3 sigma of its noise of zero (the
+    current there is set by the noise: dI_em/dP is unbounded at the double root, where
+    the EM works with k_pe halved); its filters restart by (4.7) when it is valid again
+                                                               (f_em_ki, f_em_R, f_batt_sc, f_w_gb_sens, _a)
 T5  (4.2) with T_em = k_i I_batt U_batt / |U_filt|, I_batt = (n U_oc - U_batt)/(n R_i),
     U_batt = U_batt_sens_b; not valid when |U_filt| < 1 V      (f_em_ki, f_pe, f_batt_sc, f_w_gb_sens, _b)
 T6  (4.2) with the shaft speed from the EM, w_em = (U_filt - I_em R_em) / k_a, I_em as
-    in T5, w_gb = w_em / (u_em u_gb), and its derivative through the same transformation;
-    not valid when |U_filt| < 1 V                              (f_em_ki, f_em_R, f_pe, f_batt_sc, _b)
+    in T5, w_gb = w_em / (u_em u_gb), and its derivative through the same transformation
+    (w_em low-passed every tick, like w_gb, for (4.7)); not valid when |U_filt| < 1 V
+                                                               (f_em_ki, f_em_R, f_pe, f_batt_sc, _b)
 T7  an extra test (issue 5; `enabled` in the calibration): T6 with I_batt from the battery
     controller's SoC_est, I_batt = -C_batt dSoC_est/dt through a filtered derivative, and
     U_batt = n U_oc(SoC) - n R_i I_batt from the model: no voltage sensor. It is MSO 45 of
@@ -25,7 +29,8 @@ engagement; the dynamic T3-T7 are re-initialised by (4.7) and their CUSUM waits 
 more; their speed and b enter through the input filter of ecu_diag.driveline.
 SoC is the bus's SoC_est (the previous-sample I_batt of the spec is not needed).
 State: one filter [V], residual states [x, b_f] (T4: four) [N m], counters, speed
-filters [rad/s], fuel [kg], the SoC_est low-pass of T7's derivative [-].
+filters [rad/s], fuel [kg], the SoC_est low-pass of T7's derivative [-], whether (4.8)
+was posed the tick before.
 """
 
 from __future__ import annotations
@@ -57,21 +62,21 @@ class System3(DiagnosisSystem):
         self.C_batt = calibration["model"]["C_batt"] * 3600.0          # [A s]
         self.tau_soc = calibration["system3"]["soc_derivative_tau_s"]
         self.a_soc = filter_gain(dt, self.tau_soc)
+        sc = calibration["system3"]
+        self.disc_noise = sc["root_disc_sigmas"] * sc["U_batt_sens_sigma"] / (self.R_i * self.R)
 
     def init_residual_state(self) -> dict:
         return {"Uf": None, "x3": [0.0, 0.0], "x4": [[0.0, 0.0] for _ in range(4)],
-                "x5": [0.0, 0.0], "x6": [0.0, 0.0], "w6_in": 0.0, "x7": [0.0, 0.0], "w7_in": 0.0,
-                "soc_lp": None, "engaged": 0,
+                "x5": [0.0, 0.0], "x6": [0.0, 0.0], "x7": [0.0, 0.0],
+                "we6_in": 0.0, "we6_lp": None, "we7_in": 0.0, "we7_lp": None,
+                "soc_lp": None, "engaged": 0, "posed": False,
                 "w_lp": None, "w_in": None, "fuel": 0.0}
 
     def residuals(self, s, x, usable):
-        if s["Uf"] is None:
-            s["Uf"] = x["U_em_control"]
-        s["Uf"] += self.aU * (x["U_em_control"] - s["Uf"])
+        Uf = self.voltage_filter(s, "Uf", x["U_em_control"])
         if s["soc_lp"] is None:
             s["soc_lp"] = x["SoC_est"]
         s["soc_lp"] += self.a_soc * (x["SoC_est"] - s["soc_lp"])
-        Uf = s["Uf"]
         self.speed_filters(s, x["w_gb"])
         gear = int(round(x["gear"]))
         in_gear = 1 <= gear <= len(self.ratios)
@@ -81,25 +86,42 @@ class System3(DiagnosisSystem):
         U_oc = interp(x["SoC_est"], self.soc_tab, self.uoc_tab)
         Ua, Ub = x["U_batt_a"], x["U_batt_b"]
         k_i, k_a, R = self.k_i, self.k_a, self.R
-        s["engaged"], model_ok, start, update = self.validity.step(
-            s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
+        engaged = in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable)
+        s["engaged"], model_ok, start, update = self.validity.step(s["engaged"], engaged)
+        # T4: (4.8) is posed when no discriminant h^2 +- P is within its noise of zero;
+        # while it is not, T4 is not valid and its filters restart by (4.7) when it is
+        P = ((U_oc - Ua / self.n) / self.R_i) * Ua / R
+        h = w_em * k_a / (2.0 * R)
+        # the discriminant's noise: sigma_U |dP/dU_batt|, P = (U_oc - U/n) U / (R_i R_em)
+        disc_min = self.disc_noise * abs(U_oc - 2.0 * Ua / self.n)
+        ok4 = model_ok and abs(h * h + P) >= disc_min and abs(h * h - P) >= disc_min
+        start4, s["posed"] = ok4 and not s["posed"], ok4
         uf_ok = abs(Uf) >= self.U_filt_min
+
+        # the EM shaft speeds of T6 and T7 from the EM's voltage equation, filtered every
+        # tick like w_gb, so that (4.7) starts from a filtered speed and r = 0
+        Uf_div = abs(Uf) if uf_ok else 1.0
+        I_b = (self.n * U_oc - Ub) / (self.n * self.R_i)            # from U_batt_sens_b
+        I_em5 = I_b * Ub / Uf_div
+        self.speed_filters(s, (Uf - I_em5 * R) / k_a, "we6_in", "we6_lp")
+        if self.t7:
+            # dSoC/dt = (SoC - SoC_lp) / tau: the derivative of 1/(tau p + 1), no difference
+            I_b7 = -self.C_batt * (x["SoC_est"] - s["soc_lp"]) / self.tau_soc
+            U_b7 = max(self.U_min, self.n * U_oc - self.R_pack * I_b7)
+            I_em7 = I_b7 * U_b7 / Uf_div
+            self.speed_filters(s, (Uf - I_em7 * R) / k_a, "we7_in", "we7_lp")
 
         r1 = Ua - Ub
         I_em2 = (Uf - w_em * k_a) / R
         I_b2 = I_em2 * abs(Uf) / max(self.U_min, Ub)
         r2 = self.n * U_oc - self.n * self.R_i * I_b2 - Ub
         r3 = r4 = r5 = r6 = r7 = 0.0
-        ok4 = False
         if model_ok:
             s["fuel"] += self.dl.fuel_rate(x["ice_controller"], u_gb * w_gb) * self.dt
             m = self.dl.m0 - s["fuel"]
             a = self.dl.a(gear, m)
-            I_b = (self.n * U_oc - Ub) / (self.n * self.R_i)        # from U_batt_sens_b
-            Uf_div = abs(Uf) if uf_ok else 1.0
-            I_em5 = I_b * Ub / Uf_div
-            w6 = (Uf - I_em5 * R) / k_a / (self.u_em * u_gb)        # w_gb from the EM
-            s["w6_in"] = w6 if start else s["w6_in"] + self.a_in * (w6 - s["w6_in"])
+            to_gb = 1.0 / (self.u_em * u_gb)
+            w6 = (Uf - I_em5 * R) / k_a * to_gb                     # w_gb from the EM
             w_ice = u_gb * w_gb
             T_ice = self.dl.T_ice(x["ice_controller"], w_ice)
             brake = x["T_brake_control"]
@@ -111,38 +133,33 @@ class System3(DiagnosisSystem):
             b5 = b(k_i * I_em5)
             T_ice6 = self.dl.T_ice(x["ice_controller"], u_gb * w6)
             b6 = b(k_i * I_em5, w6, u_gb * w6, T_ice6)
-            # T4: the four roots of (4.8), each filtered, the smallest valid one chosen
-            P = ((U_oc - Ua / self.n) / self.R_i) * Ua / R
-            h = w_em * k_a / (2.0 * R)
-            b4 = []
-            for s1, s2 in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-                disc = h * h + s2 * P
-                b4.append(b(k_i * (-h + s1 * math.sqrt(disc))) if disc >= 0.0 else None)
             if start:
                 s["x3"], s["x5"] = self.rf.init(a, w_lp, b3), self.rf.init(a, w_lp, b5)
-                s["x4"] = [self.rf.init(a, w_lp, b(0.0) if bj is None else bj) for bj in b4]
-                s["x6"] = self.rf.init(a, w6, b6)       # the model's speed, not a sensor's
+                s["x6"] = self.rf.init(a, s["we6_lp"] * to_gb, b6)  # the model's speed
             r3 = self.rf.step(s["x3"], a, b3, w_in)
-            best = None
-            for j, bj in enumerate(b4):
-                rj = self.rf.step(s["x4"][j], a, b(0.0) if bj is None else bj, w_in)
-                if bj is not None and (best is None or abs(rj) < abs(best)):
-                    best = rj                       # a root with disc < 0 is not valid
-            ok4 = best is not None
-            r4 = best if ok4 else 0.0
+            if ok4:
+                # T4: the four roots of (4.8), each filtered, the smallest real one chosen;
+                # while (4.8) stays posed no discriminant changes sign, so the real roots
+                # are the ones of the start
+                best = None
+                for j, (s1, s2) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+                    disc = h * h + s2 * P
+                    if disc > 0.0:                  # a complex root is not valid
+                        bj = b(k_i * (-h + s1 * math.sqrt(disc)))
+                        if start4:
+                            s["x4"][j] = self.rf.init(a, w_lp, bj)
+                        rj = self.rf.step(s["x4"][j], a, bj, w_in)
+                        if best is None or abs(rj) < abs(best):
+                            best = rj
+                r4 = best
             r5 = self.rf.step(s["x5"], a, b5, w_in)
-            r6 = self.rf.step(s["x6"], a, b6, s["w6_in"])
+            r6 = self.rf.step(s["x6"], a, b6, s["we6_in"] * to_gb)
             if self.t7:
-                # dSoC/dt = (SoC - SoC_lp) / tau: the derivative of 1/(tau p + 1), no difference
-                I_b7 = -self.C_batt * (x["SoC_est"] - s["soc_lp"]) / self.tau_soc
-                U_b7 = max(self.U_min, self.n * U_oc - self.R_pack * I_b7)
-                I_em7 = I_b7 * U_b7 / Uf_div
-                w7 = (Uf - I_em7 * R) / k_a / (self.u_em * u_gb)
+                w7 = (Uf - I_em7 * R) / k_a * to_gb
                 b7 = b(k_i * I_em7, w7, u_gb * w7, self.dl.T_ice(x["ice_controller"], u_gb * w7))
-                s["w7_in"] = w7 if start else s["w7_in"] + self.a_in * (w7 - s["w7_in"])
                 if start:
-                    s["x7"] = self.rf.init(a, w7, b7)
-                r7 = self.rf.step(s["x7"], a, b7, s["w7_in"])
+                    s["x7"] = self.rf.init(a, s["we7_lp"] * to_gb, b7)
+                r7 = self.rf.step(s["x7"], a, b7, s["we7_in"] * to_gb)
         return ([r1, r2, r3, r4, r5, r6, r7],
                 [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok,
                  update and uf_ok and self.t7])
