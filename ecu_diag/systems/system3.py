@@ -60,9 +60,9 @@ class System3(DiagnosisSystem):
         super().__init__(calibration, signal_message, dt)
         self.t7 = "T7" in self.test_names
         self.C_batt = calibration["model"]["C_batt"] * 3600.0          # [A s]
-        self.tau_soc = calibration["system3"]["soc_derivative_tau_s"]
-        self.a_soc = filter_gain(dt, self.tau_soc)
         sc = calibration["system3"]
+        self.tau_soc = sc["soc_derivative_tau_s"]
+        self.a_soc = filter_gain(dt, self.tau_soc)
         self.disc_noise = sc["root_disc_sigmas"] * sc["U_batt_sens_sigma"] / (self.R_i * self.R)
 
     def init_residual_state(self) -> dict:
@@ -103,13 +103,15 @@ class System3(DiagnosisSystem):
         Uf_div = abs(Uf) if uf_ok else 1.0
         I_b = (self.n * U_oc - Ub) / (self.n * self.R_i)            # from U_batt_sens_b
         I_em5 = I_b * Ub / Uf_div
-        self.speed_filters(s, (Uf - I_em5 * R) / k_a, "we6_in", "we6_lp")
+        we6 = (Uf - I_em5 * R) / k_a
+        self.speed_filters(s, we6, "we6_in", "we6_lp")
         if self.t7:
             # dSoC/dt = (SoC - SoC_lp) / tau: the derivative of 1/(tau p + 1), no difference
             I_b7 = -self.C_batt * (x["SoC_est"] - s["soc_lp"]) / self.tau_soc
             U_b7 = max(self.U_min, self.n * U_oc - self.R_pack * I_b7)
             I_em7 = I_b7 * U_b7 / Uf_div
-            self.speed_filters(s, (Uf - I_em7 * R) / k_a, "we7_in", "we7_lp")
+            we7 = (Uf - I_em7 * R) / k_a
+            self.speed_filters(s, we7, "we7_in", "we7_lp")
 
         r1 = Ua - Ub
         I_em2 = (Uf - w_em * k_a) / R
@@ -121,7 +123,7 @@ class System3(DiagnosisSystem):
             m = self.dl.m0 - s["fuel"]
             a = self.dl.a(gear, m)
             to_gb = 1.0 / (self.u_em * u_gb)
-            w6 = (Uf - I_em5 * R) / k_a * to_gb                     # w_gb from the EM
+            w6 = we6 * to_gb                                        # w_gb from the EM
             w_ice = u_gb * w_gb
             T_ice = self.dl.T_ice(x["ice_controller"], w_ice)
             brake = x["T_brake_control"]
@@ -155,7 +157,7 @@ class System3(DiagnosisSystem):
             r5 = self.rf.step(s["x5"], a, b5, w_in)
             r6 = self.rf.step(s["x6"], a, b6, s["we6_in"] * to_gb)
             if self.t7:
-                w7 = (Uf - I_em7 * R) / k_a * to_gb
+                w7 = we7 * to_gb
                 b7 = b(k_i * I_em7, w7, u_gb * w7, self.dl.T_ice(x["ice_controller"], u_gb * w7))
                 if start:
                     s["x7"] = self.rf.init(a, s["we7_lp"] * to_gb, b7)
