@@ -29,7 +29,7 @@ MARGIN = 2.0
 MIN_TICKS = 800           # 10 s of valid ticks for a gear's own percentile
 N_GEARS = 12
 UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"},
-         2: {"T1": "V", "T2": "A", "T3": "N m", "T4": "N m"},
+         2: {"T1": "V", "T2": "A", "T3": "N m", "T4": "N m", "T5": "V"},
          3: {"T1": "V", "T2": "V", "T3": "N m", "T4": "N m", "T5": "N m", "T6": "N m",
              "T7": "N m"}}
 

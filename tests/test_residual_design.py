@@ -188,3 +188,46 @@ def test_system3_T4_is_not_valid_where_the_roots_of_4_8_are_left_to_the_noise():
             out = d.step(st, x, frozenset({"M"}))
         assert out.tests[2]["valid"]                 # T3: the model is valid
         assert out.tests[3]["valid"] is posed        # T4: only where (4.8) is posed
+
+
+def _system2(enabled=True):
+    from ecu_diag.systems.system2 import System2
+    cal = copy.deepcopy(CAL)
+    for t in cal["system2"]["tests"].values():
+        t["nu"], t["J"] = 1e9, 1e12
+    cal["system2"]["tests"]["T5"]["enabled"] = enabled
+    return System2(cal, {s: "M" for r in System2.reads.values() for s in r}, DT)
+
+
+def test_system2_T5_sees_an_offset_on_U_em_sens_in_full_and_not_the_power_electronics():
+    # the plant: U_em = k_pe U_em_control, U_filt its 0.1 s filter, I_em = (U_filt - k_a w_em)/R_em
+    m = CAL["model"]
+    g = 1.0 - np.exp(-DT / m["tau_U"])
+    w_gb, gear = 40.0, 7
+    w_em = m["u_em"] * m["ratios"][gear - 1] * w_gb
+    for k_pe, offset in ((1.0, 0.0), (0.5, 0.0), (1.0, 20.0)):
+        d = _system2()
+        st = d.init_state()
+        U_filt, r1, r5 = 150.0, [], []
+        for k in range(400):
+            U_control = 150.0 / k_pe if k < 50 else 260.0 / k_pe       # a voltage step at tick 50
+            U = k_pe * U_control
+            x = {s: 0.0 for r in d.reads.values() for s in r} | {
+                "U_em_control": U_control, "U_em": U + offset, "I_em": (U_filt - w_em * m["k_a"]) / m["R_em"],
+                "w_gb": w_gb, "gear": float(gear), "SoC_est": 0.5}
+            out = d.step(st, x, frozenset({"M"}))
+            r1.append(out.tests[0]["r"]), r5.append(out.tests[4]["r"])
+            assert out.tests[4]["valid"]                                  # valid in gear
+            U_filt += g * (U - U_filt)
+        assert np.allclose(r5, offset, atol=1e-9)       # the offset whole; k_pe not at all
+        assert (abs(r1[-1]) > 100.0) is (k_pe != 1.0)   # T1 sees k_pe (and the offset)
+
+
+def test_the_extra_test_T5_of_system2_runs_only_when_enabled():
+    for enabled in (True, False):
+        d = _system2(enabled)
+        assert d.test_names == ["T1", "T2", "T3", "T4"] + (["T5"] if enabled else [])
+        x = {s: 0.0 for r in d.reads.values() for s in r} | {"SoC_est": 0.5, "gear": 7.0}
+        out = d.step(d.init_state(), x, frozenset({"M"}))
+        assert len(out.tests) == len(d.test_names)
+        assert out.tests[-1]["valid"] is enabled       # T5 is valid in gear; T4 not yet

@@ -60,3 +60,15 @@ def test_system2_isolates_a_power_electronics_fault_through_its_dynamic_test_3()
     assert tr.alarm[-1, k3]
     isolated = tr.candidates == 1 << tr.faults.index("f_pe")
     assert isolated[-1] and isolated[np.flatnonzero(isolated)[0]:].all()
+
+
+def test_system2_isolates_a_voltage_sensor_offset_through_test_1_and_its_extra_test_5():
+    # T1 alarms at once ({f_pe, f_U_em_sens}); T5, the EM's voltage equation on U_em_sens,
+    # sees the +20 V whole in gear, and T1 with T5 leave only f_U_em_sens
+    tr = _trace(2, "f_U_em_sens", 20.0, duration=70.0)
+    t = tr.tick * tr.dt
+    assert not tr.alarm[t < 40.0].any()
+    assert 40.0 <= _first_alarm_s(tr, "T5") < 55.0
+    assert not tr.alarm[:, tr.test_names.index("T3")].any()
+    isolated = tr.candidates == 1 << tr.faults.index("f_U_em_sens")
+    assert isolated[-1] and isolated[np.flatnonzero(isolated)[0]:].all()

@@ -8,6 +8,10 @@ T3  the wheel-torque balance (4.2) with T_em from (2.3) on U_filt = 1/(0.1 s + 1
 T4  the same balance with T_em = k_i I_em, I_em = I_batt_sens U_batt / |U_filt|,
     U_filt = 1/(0.1 s + 1) U_em_sens, U_batt = n U_oc(SoC) - n R_i I_batt_sens;
     not valid when |U_filt| < 1 V                                     (f_em_ki, f_batt_sc, f_U_em_sens)
+T5  an extra test (not in the spec's Table 4.5; `enabled` in the calibration): the EM's
+    voltage equation r = U_filt - I_em_sens R_em - k_a w_em, U_filt = 1/(0.1 s + 1)
+    U_em_sens, w_em = u_em u_gb w_gb_sens, the MSO of `ecu-diag structure --system 2`
+    with this signature; valid with a gear selected                   (f_em_R, f_U_em_sens)
 T3 and T4 are valid with a gear selected and the clutch engaged from 3 s after
 engagement, re-initialised by (4.7), and their CUSUM waits 10 s more; w_gb and b
 enter them through the input filter of ecu_diag.driveline.
@@ -31,6 +35,7 @@ class System2(DiagnosisSystem):
                "T_brake_control"),
         "T4": ("w_gb", "w_ice", "gear", "clutch", "U_em", "I_batt", "SoC_est", "ice_controller",
                "T_brake_control"),
+        "T5": ("U_em", "I_em", "w_gb", "gear"),
     }
 
     def init_residual_state(self) -> dict:
@@ -52,6 +57,7 @@ class System2(DiagnosisSystem):
         r1 = x["U_em_control"] - x["U_em"]
         U_f2 = x["I_em"] * self.R + w_em * self.k_a
         r2 = x["I_batt"] - battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min)
+        r5 = Uf_s - x["I_em"] * self.R - w_em * self.k_a          # (2.3): U_filt = R I_em + k_a w_em
 
         s["engaged"], model_ok, start, update = self.validity.step(
             s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
@@ -70,4 +76,4 @@ class System2(DiagnosisSystem):
                 s["x3"], s["x4"] = self.rf.init(a, s["w_lp"], b3), self.rf.init(a, s["w_lp"], b4)
             r3 = self.rf.step(s["x3"], a, b3, s["w_in"])
             r4 = self.rf.step(s["x4"], a, b4, s["w_in"])
-        return [r1, r2, r3, r4], [True, in_gear, update, update and ok4]
+        return [r1, r2, r3, r4, r5], [True, in_gear, update, update and ok4, in_gear]
