@@ -220,7 +220,7 @@ def test_system2_T5_sees_an_offset_on_U_em_sens_in_full_and_not_the_power_electr
             assert out.tests[4]["valid"]                                  # valid in gear
             U_filt += g * (U - U_filt)
         assert np.allclose(r5, offset, atol=1e-9)       # the offset whole; k_pe not at all
-        assert (abs(r1[-1]) > 100.0) is (k_pe != 1.0)   # T1 sees k_pe (and the offset)
+        assert (abs(r1[-1]) > 100.0) is (k_pe != 1.0)   # T1 sees k_pe: U_em_control = 2 U_em
 
 
 def test_the_extra_test_T5_of_system2_runs_only_when_enabled():

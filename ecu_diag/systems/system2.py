@@ -57,7 +57,7 @@ class System2(DiagnosisSystem):
         r1 = x["U_em_control"] - x["U_em"]
         U_f2 = x["I_em"] * self.R + w_em * self.k_a
         r2 = x["I_batt"] - battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min)
-        r5 = Uf_s - x["I_em"] * self.R - w_em * self.k_a          # (2.3): U_filt = R I_em + k_a w_em
+        r5 = Uf_s - U_f2                 # (2.3) on the sensors: U_filt = R_em I_em + k_a w_em
 
         s["engaged"], model_ok, start, update = self.validity.step(
             s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
