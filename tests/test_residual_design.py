@@ -216,7 +216,8 @@ def test_system2_T5_sees_an_offset_on_U_em_sens_in_full_and_not_the_power_electr
                 "U_em_control": U_control, "U_em": U + offset, "I_em": (U_filt - w_em * m["k_a"]) / m["R_em"],
                 "w_gb": w_gb, "gear": float(gear), "SoC_est": 0.5}
             out = d.step(st, x, frozenset({"M"}))
-            r1.append(out.tests[0]["r"]), r5.append(out.tests[4]["r"])
+            r1.append(out.tests[0]["r"])
+            r5.append(out.tests[4]["r"])
             assert out.tests[4]["valid"]                                  # valid in gear
             U_filt += g * (U - U_filt)
         assert np.allclose(r5, offset, atol=1e-9)       # the offset whole; k_pe not at all

@@ -10,8 +10,8 @@ T4  the same balance with T_em = k_i I_em, I_em = I_batt_sens U_batt / |U_filt|,
     not valid when |U_filt| < 1 V                                     (f_em_ki, f_batt_sc, f_U_em_sens)
 T5  an extra test (not in the spec's Table 4.5; `enabled` in the calibration): the EM's
     voltage equation r = U_filt - I_em_sens R_em - k_a w_em, U_filt = 1/(0.1 s + 1)
-    U_em_sens, w_em = u_em u_gb w_gb_sens, the MSO of `ecu-diag structure --system 2`
-    with this signature; valid with a gear selected                   (f_em_R, f_U_em_sens)
+    U_em_sens, w_em = u_em u_gb w_gb_sens: the 9-relation MSO of `ecu-diag structure
+    --system 2` with this signature; valid with a gear selected       (f_em_R, f_U_em_sens)
 T3 and T4 are valid with a gear selected and the clutch engaged from 3 s after
 engagement, re-initialised by (4.7), and their CUSUM waits 10 s more; w_gb and b
 enter them through the input filter of ecu_diag.driveline.
