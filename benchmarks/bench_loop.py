@@ -11,7 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from plant_sim.closed_loop import ClosedLoop
+from bench.closed_loop import ClosedLoop
 
 
 def main() -> None:

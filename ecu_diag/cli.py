@@ -11,6 +11,28 @@ from ecu_diag.calibration import CalibrationError, load_calibration
 from truckbus.dbc import DbcError, load_database
 
 
+# Off-board sub-commands: the bench runs them (it drives the plant); loaded only for them,
+# so that run and replay never load the plant, the bench or their libraries
+OFF_BOARD = {
+    "calibrate": "derive each test's CUSUM offset and threshold from fault-free runs on the "
+                 "calibration seeds (off-board tool)",
+    "evaluate": "run scenarios through plant, bus and ECU for each system and seed, in "
+                "parallel, and write report.json, report.md, figures (off-board tool)",
+    "structure": "structural analysis of the truck model with the Fault Diagnosis Toolbox: "
+                 "MSOs, isolability, sensor placement (off-board design tool)",
+}
+
+
+def _off_board(argv: list[str]) -> int:
+    try:
+        from bench.cli import main as bench_main
+    except ImportError as exc:
+        print(f"ecu-diag: error: {argv[0]} is an off-board tool and needs the bench "
+              f"(pip install 'hybrid-truck-diag[bench]'): {exc}", file=sys.stderr)
+        return 2
+    return bench_main(argv, prog="ecu-diag")
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--system", type=int, choices=(1, 2, 3), required=True,
                    help="diagnosis system (spec 4.4): 1, 2 or 3")
@@ -36,108 +58,17 @@ def build_parser() -> argparse.ArgumentParser:
                          "ECU frames with the logged ones")
     rep.add_argument("log", type=Path)
     _add_common(rep)
-    cal = sub.add_parser("calibrate", help="derive each test's CUSUM offset and threshold "
-                         "from fault-free runs on the calibration seeds (off-board tool)")
-    cal.add_argument("--system", type=int, choices=(1, 2, 3), required=True)
-    cal.add_argument("--seeds", type=int, nargs="+", help="calibration seeds (default 1001..1005)")
-    cal.add_argument("--calibration", type=Path, help="file to update (default: the shipped one)")
-    ev = sub.add_parser("evaluate", help="run scenarios through plant, bus and ECU for each "
-                        "system and seed, in parallel, and write report.json, report.md, figures")
-    ev.add_argument("--systems", type=int, nargs="+", choices=(1, 2, 3), required=True)
-    ev.add_argument("--scenarios", type=Path, nargs="+", required=True,
-                    help="scenario files, or folders of them")
-    ev.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default 1..10)")
-    ev.add_argument("--report", type=Path, required=True, metavar="DIR")
-    ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
-    ev.add_argument("--vehicle", nargs="+", default=[], metavar="SECTION.NAME=VALUE",
-                    help="truck parameter overrides for every run, e.g. controller.em_share=1.0")
-    ev.add_argument("--calibration", type=Path, help="ECU calibration to evaluate (default: shipped)")
-    st = sub.add_parser("structure", help="structural analysis of the truck model with the Fault "
-                        "Diagnosis Toolbox: MSOs, isolability, sensor placement, and the tests "
-                        "checked against the decision structure (off-board design tool)")
-    st.add_argument("--system", type=int, choices=(1, 2, 3), required=True,
-                    help="diagnosis system (spec 4.4): 1, 2 or 3")
-    st.add_argument("--plot", type=Path, metavar="DIR", help="write the structure, MSO-size and "
-                    "isolability figures (PNG) into DIR")
-    st.add_argument("--json", type=Path, metavar="OUT.json", help="write the analysis")
-    st.add_argument("--structure", type=Path, help="structural model (default: shipped)")
-    st.add_argument("--calibration", type=Path, help="ECU calibration (default: shipped)")
+    for name, help_ in OFF_BOARD.items():     # parsed by the bench (bench/cli.py)
+        sub.add_parser(name, help=help_, add_help=False)
     return parser
 
 
-def _structure(args) -> int:
-    # an off-board design tool: only it needs faultdiagnosistoolbox, never the ECU at run time
-    from ecu_diag.structure import load_structure
-    from ecu_diag.structure.analysis import analyse_system, sensor_placement
-    from ecu_diag.structure.report import format_text, write_plots
-    if args.json and not args.json.parent.exists():
-        raise ValueError(f"--json {args.json}: folder {args.json.parent} does not exist")
-    spec = load_structure(args.structure)
-    result = analyse_system(spec, args.system, load_calibration(args.calibration))
-    result["sensor_placement"] = sensor_placement(spec)
-    print(format_text(result, result["sensor_placement"]))
-    if args.plot:
-        for path in write_plots(spec, result, args.plot):
-            print(f"  figure: {path}")
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
-    return 0 if result["consistent"] else 1
-
-
-def _evaluate(args) -> int:
-    from evaluation.evaluate import EVALUATION_SEEDS, SYSTEM_FAULTS, evaluate
-    from evaluation.progress import ProgressBar
-    for system in args.systems:
-        if system not in SYSTEM_FAULTS:
-            raise ValueError(f"--systems: no diagnosis system {system}; "
-                             f"available: {', '.join(map(str, SYSTEM_FAULTS))}")
-    for p in args.scenarios:
-        if not p.exists():
-            raise ValueError(f"--scenarios: {p}: no such file or folder")
-    seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
-    vehicle: dict = {}
-    for item in args.vehicle:
-        key, sep, value = item.partition("=")
-        section, dot, name = key.partition(".")
-        if not (sep and dot and section and name):
-            raise ValueError(f"--vehicle {item}: expected SECTION.NAME=VALUE")
-        try:
-            vehicle.setdefault(section, {})[name] = float(value)
-        except ValueError:
-            raise ValueError(f"--vehicle {item}: {value!r} is not a number") from None
-    rows = evaluate(args.systems, args.scenarios, seeds, args.report,
-                    ProgressBar("evaluation runs"), args.workers, vehicle, args.calibration)
-    fa = sum(r["false_alarm"] for r in rows)
-    print(f"{len(rows)} runs, {fa} with a false alarm; report in {args.report}/report.md")
-    return 0
-
-
-def _calibrate(args) -> int:
-    # an off-board tool: it runs the plant through the test bench, the ECU never does
-    from evaluation.calibrate import CALIBRATION_SEEDS, calibrate
-    seeds = tuple(args.seeds) if args.seeds else CALIBRATION_SEEDS
-    values = calibrate(args.system, seeds, args.calibration, show_progress=True)
-    for test, (nu, J) in values.items():
-        print(f"system {args.system} {test}: nu = {min(nu):.4g}..{max(nu):.4g} by gear, J = {J:.6g}")
-    print(f"written to {args.calibration or 'ecu_diag/data/calibration.toml'}")
-    return 0
-
-
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in OFF_BOARD:
+        return _off_board(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command in ("calibrate", "evaluate"):
-        try:
-            return _calibrate(args) if args.command == "calibrate" else _evaluate(args)
-        except (CalibrationError, OSError, ValueError) as exc:   # ScenarioError is one
-            print(f"ecu-diag: error: {exc}", file=sys.stderr)
-            return 2
-    if args.command == "structure":
-        try:
-            return _structure(args)
-        except (CalibrationError, OSError, ValueError) as exc:   # StructureError is one
-            print(f"ecu-diag: error: {exc}", file=sys.stderr)
-            return 2
     from ecu_diag.ecu import Ecu
     from ecu_diag.live import run_live
     from truckbus.bus import BusError, open_bus

@@ -39,13 +39,13 @@ def test_calibrate_writes_gear_tables_and_prints_their_range(tmp_path, monkeypat
 
     from ecu_diag import cli
     from ecu_diag.calibration import DEFAULT, load_calibration
-    from evaluation import calibrate as cal_mod
+    from bench import calibrate as cal_mod
 
     target = tmp_path / "calibration.toml"
     shutil.copy(str(DEFAULT), target)
     nu = [float(i) for i in range(13)]
 
-    def fake_calibrate(system, seeds, path, show_progress=False):
+    def fake_calibrate(system, seeds, path, show_progress=False, workers=2):
         values = {t: (nu, 99.0) for t in ("T1", "T2", "T3", "T4")}
         cal_mod.write(system, values, seeds, path)     # the real writer, the runs left out
         return values

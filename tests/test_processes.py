@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from plant_sim.closed_loop import ClosedLoop
+from bench.closed_loop import ClosedLoop
 from truckbus.dbc import DEFAULT_DBC
 
 RUN_FIELDS = {"wall_time_s", "started_at", "source", "health"}
@@ -136,7 +136,7 @@ def test_restarted_ecu_resumes_on_the_next_tick(tmp_path):
 
 
 def test_closed_loop_stops_every_process_when_the_plant_fails(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "plant_sim.closed_loop", "--out", str(tmp_path),
+    p = subprocess.run([sys.executable, "-m", "bench.closed_loop", "--out", str(tmp_path),
                         "--", "--cycle", "nonexistent"], capture_output=True, text=True,
                        timeout=60)
     assert p.returncode == 1 and "the plant failed" in p.stderr

@@ -11,7 +11,7 @@ import numpy as np
 from ecu_diag.calibration import load_calibration
 from ecu_diag.driveline import ResidualFilter
 from ecu_diag.systems.system1 import System1
-from evaluation.calibrate import MIN_TICKS, N_GEARS, derive
+from bench.calibrate import MIN_TICKS, N_GEARS, derive
 
 DT = 0.0125
 CAL = load_calibration()

@@ -1,5 +1,5 @@
 """The structural analysis (spec §4.4, issue 5): the test design is computed by the Fault
-Diagnosis Toolbox from ecu_diag/data/structure.toml and checked against the ECU."""
+Diagnosis Toolbox from bench/data/structure.toml and checked against the ECU."""
 
 from __future__ import annotations
 
@@ -16,10 +16,10 @@ pytest.importorskip("faultdiagnosistoolbox")
 
 from ecu_diag.calibration import load_calibration  # noqa: E402
 from ecu_diag.cli import main  # noqa: E402
-from ecu_diag.structure import StructureError, load_structure  # noqa: E402
-from ecu_diag.structure.analysis import analyse_system, sensor_placement  # noqa: E402
-from ecu_diag.structure.data import DEFAULT  # noqa: E402
-from ecu_diag.structure.model import placement_model, system_model  # noqa: E402
+from bench.structure import StructureError, load_structure  # noqa: E402
+from bench.structure.analysis import analyse_system, sensor_placement  # noqa: E402
+from bench.structure.data import DEFAULT  # noqa: E402
+from bench.structure.model import placement_model, system_model  # noqa: E402
 
 ECU_DIR = Path(__file__).parent.parent / "ecu_diag"
 SYSTEMS = (1, 2, 3)

@@ -7,9 +7,9 @@ from dataclasses import replace
 
 import pytest
 
-from evaluation.evaluate import summarize
-from evaluation.loop import run_loop
-from evaluation.scenarios import SYSTEM_NOISE
+from bench.evaluate import summarize
+from bench.loop import run_loop
+from bench.scenarios import SYSTEM_NOISE
 from plant_sim.scenario import build
 
 FAULTS = {"f_em_ki": 0.5, "f_em_R": 0.5, "f_pe": 0.5, "f_batt_sc": 0.5, "f_U_em_sens": 20.0}

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evaluation.loop import run_loop
-from evaluation.scenarios import SYSTEM_NOISE
+from bench.loop import run_loop
+from bench.scenarios import SYSTEM_NOISE
 from plant_sim.scenario import build
 
 

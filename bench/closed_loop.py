@@ -1,6 +1,6 @@
 """Start hub, ECU and plant as three processes and stop them all, whatever happens.
 
-Used by ``make demo`` (``python -m plant_sim.closed_loop``) and the loop benchmark.
+Used by ``make demo`` (``truck-bench loop``, or ``python -m bench.closed_loop``) and the loop benchmark.
 Every child is stopped when the run ends, fails, or gets Ctrl-C or SIGTERM.
 """
 
@@ -73,7 +73,7 @@ class ClosedLoop:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m plant_sim.closed_loop",
+        prog="truck-bench loop",
         description="Hub, ECU and plant as separate processes on this machine.")
     ap.add_argument("plant_args", nargs=argparse.REMAINDER,
                     help="arguments of plant-sim run (scenario or --cycle, --duration, "

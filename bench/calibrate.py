@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ecu_diag.calibration import DEFAULT, load_calibration
+from ecu_diag.calibration import load_calibration
 from ecu_diag.cusum import cusum_step
-from evaluation.loop import run_loop
-from evaluation.scenarios import fault_free
-from evaluation.progress import ProgressBar
+from bench.loop import run_loop
+from bench.scenarios import fault_free
+from plant_sim.progress import ProgressBar
 
 CALIBRATION_SEEDS = (1001, 1002, 1003, 1004, 1005)
 QUANTILE = 0.99
@@ -35,13 +35,15 @@ UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"},
 
 
 def _residuals(args):
-    system, seed = args
-    tr = run_loop(fault_free(system, seed), system, _uncalibrated(system))
+    system, seed, path = args
+    tr = run_loop(fault_free(system, seed), system, _uncalibrated(system, path))
     return tr.r, tr.valid, tr.test_names, tr.gear
 
 
-def _uncalibrated(system: int) -> dict:
-    cal = load_calibration()
+def _uncalibrated(system: int, path: Path) -> dict:
+    """The calibration at ``path`` with every test of ``system`` unable to alarm: the
+    residuals are computed with the model and settings that will be written back."""
+    cal = load_calibration(path)
     for t in cal[f"system{system}"]["tests"].values():
         t["nu"], t["J"] = 0.0, 1e300          # residuals only, no alarm
     return cal
@@ -68,12 +70,13 @@ def derive(runs) -> dict[str, tuple[list[float], float]]:
     return out
 
 
-def calibrate(system: int, seeds=CALIBRATION_SEEDS, path: Path | None = None,
-              show_progress: bool = False, workers: int = 2) -> dict[str, tuple[float, float]]:
+def calibrate(system: int, seeds, path: Path, show_progress: bool = False,
+              workers: int = 2) -> dict[str, tuple[float, float]]:
+    """Runs with the calibration at ``path`` and writes nu and J into the same file."""
     progress = ProgressBar("calibration runs") if show_progress else None
     with ProcessPoolExecutor(max_workers=workers) as pool:
         runs = []
-        for i, res in enumerate(pool.map(_residuals, [(system, s) for s in seeds])):
+        for i, res in enumerate(pool.map(_residuals, [(system, s, path) for s in seeds])):
             runs.append(res)
             if progress:
                 progress(i + 1, len(seeds))
@@ -82,9 +85,9 @@ def calibrate(system: int, seeds=CALIBRATION_SEEDS, path: Path | None = None,
     return values
 
 
-def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path: Path | None) -> None:
+def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path: Path) -> None:
     """Set nu and J of each test in the calibration file, keeping everything else."""
-    path = Path(path) if path else Path(str(DEFAULT))
+    path = Path(path)
     lines = path.read_text().splitlines()
     src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free |r| per gear (no gear, "
            f"1..{N_GEARS}; seeds {', '.join(map(str, seeds))})")

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-DEFAULT = resources.files("ecu_diag") / "data" / "structure.toml"
+DEFAULT = resources.files("bench") / "data" / "structure.toml"
 
 
 class StructureError(ValueError):
@@ -107,7 +107,7 @@ class StructureSpec:
 
 
 def load_structure(path: Path | None = None) -> StructureSpec:
-    where = str(path) if path else "ecu_diag/data/structure.toml"
+    where = str(path) if path else "bench/data/structure.toml"
     try:
         raw = tomllib.loads(Path(path).read_text() if path else DEFAULT.read_text())
         return _parse(raw)

@@ -13,8 +13,8 @@ import numpy as np
 
 from ecu_diag.calibration import load_calibration
 from ecu_diag.isolation import names
-from evaluation.loop import Trace, run_loop
-from evaluation.scenarios import SYSTEM_NOISE
+from bench.loop import Trace, run_loop
+from bench.scenarios import SYSTEM_NOISE
 from plant_sim.scenario import Scenario, load_scenario
 
 EVALUATION_SEEDS = tuple(range(1, 11))
@@ -127,7 +127,7 @@ def evaluate(systems, scenarios, seeds, report_dir: Path, progress=None,
             if progress:
                 progress(i + 1, len(todo))
     (report_dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
-    from evaluation.figures import plot_trace
+    from bench.figures import plot_trace
     for (system, scenario), tr in figures.items():
         plot_trace(tr, report_dir / f"system{system}_{scenario}.png",
                    f"System {system}, {scenario}")

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ecu_diag.structure.data import StructureSpec
-from ecu_diag.structure.model import system_model
+from bench.structure.data import StructureSpec
+from bench.structure.model import system_model
 
 
 def format_text(result: dict, placement: dict | None = None) -> str:

@@ -15,8 +15,8 @@ from itertools import combinations, combinations_with_replacement
 
 import numpy as np
 
-from ecu_diag.structure.data import Separation, StructureError, StructureSpec
-from ecu_diag.structure.model import StructuralModel, placement_model, system_model
+from bench.structure.data import Separation, StructureError, StructureSpec
+from bench.structure.model import StructuralModel, placement_model, system_model
 
 
 def implementation_reads(number: int) -> dict[str, tuple[str, ...]]:

@@ -1,6 +1,6 @@
 """Structural analysis of the truck model (spec §4.4) with the Fault Diagnosis Toolbox.
 
-The structural model is data (``ecu_diag/data/structure.toml``): relations, unknowns,
+The structural model is data (``bench/data/structure.toml``): relations, unknowns,
 faults, known signals, each system's sensors and each implemented test's relations.
 ``model`` turns it into a ``faultdiagnosistoolbox.DiagnosisModel``; ``analysis`` asks
 the toolbox for MSOs, detectability, isolability, sensor placement and the structural
@@ -9,6 +9,6 @@ structure; ``report`` prints and plots. The toolbox is imported only in this pac
 and only when a model is built: the ECU's run-time modules never need it.
 """
 
-from ecu_diag.structure.data import StructureError, StructureSpec, load_structure
+from bench.structure.data import StructureError, StructureSpec, load_structure
 
 __all__ = ["StructureError", "StructureSpec", "load_structure"]

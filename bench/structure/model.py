@@ -11,7 +11,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from ecu_diag.structure.data import Relation, StructureError, StructureSpec
+from bench.structure.data import Relation, StructureError, StructureSpec
 
 
 @dataclass

@@ -1,0 +1,165 @@
+"""truck-bench: the off-board tools' command line (a thin shell over the bench library).
+
+The same sub-commands answer as ``ecu-diag calibrate|evaluate|structure``: the ECU's
+command line hands them here without loading any of this for ``run`` or ``replay``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from ecu_diag.calibration import DEFAULT as SHIPPED_CALIBRATION
+from ecu_diag.calibration import CalibrationError, load_calibration
+from ecu_diag.cli import OFF_BOARD as ECU_DIAG_COMMANDS     # the sub-commands ecu-diag forwards
+
+
+def _system(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--system", type=int, choices=(1, 2, 3), required=True,
+                   help="diagnosis system (spec 4.4): 1, 2 or 3")
+
+
+def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=prog, description="Off-board bench of the hybrid truck's diagnosis: calibration, "
+        "evaluation, structural analysis, the three-process closed loop, generated docs.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def add(name: str, help_: str):
+        if only is None or name in only:
+            return sub.add_parser(name, help=help_, description=help_)
+        return argparse.ArgumentParser(add_help=False)      # not offered under this prog
+
+    cal = add("calibrate", ECU_DIAG_COMMANDS["calibrate"])
+    _system(cal)
+    cal.add_argument("--seeds", type=int, nargs="+", help="calibration seeds (default 1001..1005)")
+    where = cal.add_mutually_exclusive_group(required=True)
+    where.add_argument("--calibration", type=Path, metavar="FILE",
+                       help="calibration to compute the residuals with and to update (created "
+                            "from the shipped one if it does not exist)")
+    where.add_argument("--shipped", action="store_true",
+                       help="update the package's own ecu_diag/data/calibration.toml")
+    cal.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+
+    ev = add("evaluate", ECU_DIAG_COMMANDS["evaluate"])
+    ev.add_argument("--systems", type=int, nargs="+", choices=(1, 2, 3), required=True)
+    ev.add_argument("--scenarios", type=Path, nargs="+", required=True,
+                    help="scenario files, or folders of them")
+    ev.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default 1..10)")
+    ev.add_argument("--report", type=Path, required=True, metavar="DIR")
+    ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+    ev.add_argument("--vehicle", nargs="+", default=[], metavar="SECTION.NAME=VALUE",
+                    help="truck parameter overrides for every run, e.g. controller.em_share=1.0")
+    ev.add_argument("--calibration", type=Path, help="ECU calibration to evaluate (default: shipped)")
+
+    st = add("structure", ECU_DIAG_COMMANDS["structure"])
+    _system(st)
+    st.add_argument("--plot", type=Path, metavar="DIR", help="write the structure, MSO-size and "
+                    "isolability figures (PNG) into DIR")
+    st.add_argument("--json", type=Path, metavar="OUT.json", help="write the analysis")
+    st.add_argument("--structure", type=Path, help="structural model (default: shipped)")
+    st.add_argument("--calibration", type=Path, help="ECU calibration (default: shipped)")
+
+    add("loop", "hub, ECU and plant as three processes on this machine (the arguments "
+        "after -- go to plant-sim run); see python -m bench.closed_loop --help")
+    cx = add("complexity", "run-time complexity of the diagnosis systems (spec 4.6.1): tests, "
+             "states and the step's cost on one recorded stream")
+    cx.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
+    return parser
+
+
+def _structure(args) -> int:
+    from bench.structure import load_structure
+    from bench.structure.analysis import analyse_system, sensor_placement
+    from bench.structure.report import format_text, write_plots
+    if args.json and not args.json.parent.exists():
+        raise ValueError(f"--json {args.json}: folder {args.json.parent} does not exist")
+    spec = load_structure(args.structure)
+    result = analyse_system(spec, args.system, load_calibration(args.calibration))
+    result["sensor_placement"] = sensor_placement(spec)
+    print(format_text(result, result["sensor_placement"]))
+    if args.plot:
+        for path in write_plots(spec, result, args.plot):
+            print(f"  figure: {path}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    return 0 if result["consistent"] else 1
+
+
+def _vehicle_overrides(items: list[str]) -> dict:
+    vehicle: dict = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not (sep and dot and section and name):
+            raise ValueError(f"--vehicle {item}: expected SECTION.NAME=VALUE")
+        try:
+            vehicle.setdefault(section, {})[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--vehicle {item}: {value!r} is not a number") from None
+    return vehicle
+
+
+def _evaluate(args) -> int:
+    from bench.evaluate import EVALUATION_SEEDS, evaluate
+    from plant_sim.progress import ProgressBar
+    for p in args.scenarios:
+        if not p.exists():
+            raise ValueError(f"--scenarios: {p}: no such file or folder")
+    seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
+    rows = evaluate(args.systems, args.scenarios, seeds, args.report,
+                    ProgressBar("evaluation runs"), args.workers,
+                    _vehicle_overrides(args.vehicle), args.calibration)
+    fa = sum(r["false_alarm"] for r in rows)
+    print(f"{len(rows)} runs, {fa} with a false alarm; report in {args.report}/report.md")
+    return 0
+
+
+def _calibrate(args) -> int:
+    from bench.calibrate import CALIBRATION_SEEDS, calibrate
+    path = Path(str(SHIPPED_CALIBRATION)) if args.shipped else args.calibration
+    if not path.exists():
+        if not path.parent.is_dir():
+            raise ValueError(f"--calibration {path}: folder {path.parent} does not exist")
+        shutil.copyfile(str(SHIPPED_CALIBRATION), path)
+        print(f"{path}: created from the shipped calibration")
+    load_calibration(path)                 # a bad file fails here, before any run
+    seeds = tuple(args.seeds) if args.seeds else CALIBRATION_SEEDS
+    values = calibrate(args.system, seeds, path, show_progress=True, workers=args.workers)
+    for test, (nu, J) in values.items():
+        print(f"system {args.system} {test}: nu = {min(nu):.4g}..{max(nu):.4g} by gear, J = {J:.6g}")
+    print(f"written to {path}")
+    return 0
+
+
+def _complexity(args) -> int:
+    from bench.complexity import measure
+    for row in measure(seconds=args.seconds):
+        print(row)
+    return 0
+
+
+def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "loop":          # its own parser: everything after -- is the plant's
+        from bench.closed_loop import main as loop_main
+        return loop_main(argv[1:])
+    only = set(ECU_DIAG_COMMANDS) if prog == "ecu-diag" else None
+    args = build_parser(prog, only).parse_args(argv)
+    commands = {"calibrate": _calibrate, "evaluate": _evaluate, "structure": _structure,
+                "complexity": _complexity}
+    try:
+        return commands[args.command](args)
+    except (CalibrationError, OSError, ValueError) as exc:   # ScenarioError, StructureError are ones
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

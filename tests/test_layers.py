@@ -1,0 +1,97 @@
+"""The four parts and their one direction of dependence: truckbus <- plant_sim, ecu_diag
+<- bench. The ECU's run time (``ecu-diag run`` and ``replay``) loads neither the plant,
+nor the bench, nor their libraries; measured in a fresh interpreter, not by grep."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parent.parent
+OURS = {"truckbus", "plant_sim", "ecu_diag", "bench"}
+MAY_IMPORT = {"truckbus": set(), "plant_sim": {"truckbus"}, "ecu_diag": {"truckbus"},
+              "bench": {"truckbus", "plant_sim", "ecu_diag"}}
+# the one arrow upwards: ecu-diag's off-board sub-commands load the bench when asked for
+LAZY = {("ecu_diag/cli.py", "bench")}
+NOT_AT_RUN_TIME = ("plant_sim", "bench", "faultdiagnosistoolbox", "sympy", "matplotlib",
+                   "scipy", "numpy")
+
+
+def _imports(path: Path) -> list[tuple[str, bool]]:
+    """(top-level package, imported at module level) for every import in ``path``."""
+    tree = ast.parse(path.read_text())
+    top = {id(n) for n in tree.body}
+    for node in tree.body:                    # module-level if/try blocks count as top level
+        if isinstance(node, (ast.If, ast.Try)):
+            top |= {id(n) for n in ast.walk(node)}
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name.split(".")[0], id(node) in top) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.append((node.module.split(".")[0], id(node) in top))
+    return out
+
+
+@pytest.mark.parametrize("path", sorted(p for part in OURS for p in (ROOT / part).rglob("*.py")),
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_imports_a_higher_part(path):
+    part = path.relative_to(ROOT).parts[0]
+    for mod, at_top in _imports(path):
+        if mod not in OURS or mod == part:
+            continue
+        if (str(path.relative_to(ROOT)), mod) in LAZY:
+            assert not at_top, f"{path.name} may load {mod} only inside the command that needs it"
+            continue
+        assert mod in MAY_IMPORT[part], f"{path.relative_to(ROOT)} imports {mod}"
+
+
+_PROBE = textwrap.dedent("""
+    import atexit, json, sys
+    out = sys.argv.pop(1)
+    atexit.register(lambda: open(out, "w").write(json.dumps(sorted(sys.modules))))
+    from ecu_diag.cli import main
+    sys.exit(main(sys.argv[1:]))
+""")
+
+
+def _loaded_by(tmp_path: Path, *args: str) -> set[str]:
+    out = tmp_path / "modules.json"
+    p = subprocess.run([sys.executable, "-c", _PROBE, str(out), *args], capture_output=True,
+                       text=True, timeout=120, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    return {m.split(".")[0] for m in json.loads(out.read_text())}
+
+
+@pytest.fixture(scope="module")
+def plant_log(tmp_path_factory):
+    log = tmp_path_factory.mktemp("log") / "plant.log"
+    subprocess.run([sys.executable, "-m", "plant_sim", "run", "--cycle", "eudc", "--duration", "3",
+                    "--log", str(log), "--quiet"], check=True, timeout=120, cwd=ROOT)
+    return log
+
+
+@pytest.mark.parametrize("system", [1, 2, 3])
+def test_ecu_replay_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path, plant_log, system):
+    loaded = _loaded_by(tmp_path, "replay", str(plant_log), "--system", str(system))
+    assert {"ecu_diag", "truckbus", "cantools", "can"} <= loaded       # the probe saw the run
+    assert not loaded & set(NOT_AT_RUN_TIME)
+
+
+def test_ecu_run_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path):
+    loaded = _loaded_by(tmp_path, "run", "--system", "3", "-i", "virtual", "-c", "layers",
+                        "--stop-after-idle", "0.2")
+    assert {"ecu_diag", "truckbus", "can"} <= loaded
+    assert not loaded & set(NOT_AT_RUN_TIME)
+
+
+def test_off_board_commands_still_answer_under_ecu_diag():
+    p = subprocess.run([sys.executable, "-m", "ecu_diag", "calibrate", "--help"], capture_output=True,
+                       text=True, timeout=60, cwd=ROOT)
+    assert p.returncode == 0 and "usage: ecu-diag calibrate" in p.stdout and "--shipped" in p.stdout
