@@ -85,10 +85,15 @@ class ResidualFilter:
         return [-self.alpha * a * w_init, b]         # (4.7), assuming no fault
 
     def step(self, st: list[float], a: float, b: float, w: float) -> float:
+        """r at this tick's sampling instant by (4.6), from the state the ticks before
+        left; then the state over the tick by (4.5), with the tick's b held (its commands
+        act from this instant on, as U_em_control in U_filt). Returning the state after
+        the step put r one tick late against w (alpha a w_gb' dt, 4 N m at 3 rad/s^2)."""
         al = self.alpha
+        r = st[0] + al * a * w
         st[1] += self.g * (b - st[1])                # F b
         st[0] = self.e * st[0] + (1.0 - self.e) * (st[1] - al * a * w)
-        return st[0] + al * a * w
+        return r
 
 
 class Validity:

@@ -24,11 +24,12 @@ def filter_gain(dt: float, tau: float) -> float:
     return 1.0 - math.exp(-dt / tau)
 
 
-def battery_current(P: float, E_oc: float, R: float, U_min: float) -> float:
-    """I_batt with I (E_oc - R I) = P, the root near P / E_oc (2.4 with the battery)."""
+def battery_current(P: float, E_oc: float, R: float, U_min: float, I_max: float) -> float:
+    """I_batt with I (E_oc - R I) = P, the root near P / E_oc (2.4 with the battery),
+    clipped to |I_batt| <= I_max as (3.5) does without limiting the torque."""
     if E_oc <= U_min:
-        return P / U_min
-    disc = E_oc * E_oc - 4.0 * R * P
-    if disc < 0.0:
-        return E_oc / (2.0 * R)
-    return 2.0 * P / (E_oc + math.sqrt(disc))
+        I = P / U_min
+    else:
+        disc = E_oc * E_oc - 4.0 * R * P
+        I = E_oc / (2.0 * R) if disc < 0.0 else 2.0 * P / (E_oc + math.sqrt(disc))
+    return I_max if I > I_max else (-I_max if I < -I_max else I)

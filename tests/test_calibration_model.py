@@ -14,7 +14,8 @@ from plant_sim.params import load_parameter_file, values
 SAME = {
     "k_i": ("electricmotor", "k_i"), "k_a": ("electricmotor", "k_a"),
     "R_em": ("electricmotor", "R_em"), "tau_U": ("electricmotor", "tau_U"),
-    "U_batt_min": ("electricmotor", "U_batt_min"), "u_em": ("mechanicaljoin", "u_em"),
+    "U_batt_min": ("electricmotor", "U_batt_min"),
+    "I_batt_max": ("electricmotor", "I_batt_max"), "u_em": ("mechanicaljoin", "u_em"),
     "ratios": ("gearbox", "ratios"), "n_cells": ("buffer", "n_cells"), "R_i": ("buffer", "R_i"),
     "soc_table": ("buffer", "soc_table"), "U_oc_table": ("buffer", "U_oc_table"),
     "C_batt": ("buffer", "cell_capacity"),
@@ -49,7 +50,7 @@ TRUCK = values(load_parameter_file())
 
 def test_every_model_value_is_checked():
     assert set(MODEL) == set(SAME) | set(DERIVED)
-    assert len(MODEL) == 42
+    assert len(MODEL) == 43
 
 
 @pytest.mark.parametrize("key", sorted(SAME))

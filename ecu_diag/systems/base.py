@@ -51,7 +51,7 @@ class DiagnosisSystem:
             raise CalibrationError(f"calibration: system{self.number} tests {', '.join(missing)} "
                                    f"have no nu and J; run ecu-diag calibrate --system {self.number}")
         self.n_gears = len(calibration["model"]["ratios"])
-        self.nu = [self._gear_table(tests[t]["nu"], t) for t in self.test_names]
+        self.nu = [self._gear_table(tests[t]["nu"]) for t in self.test_names]
         self.J = [float(tests[t]["J"]) for t in self.test_names]
         self.r_gain = [filter_gain(dt, tests[t]["lowpass_tau_s"]) if tests[t].get("lowpass_tau_s", 0.0) > 0.0
                        else 1.0 for t in self.test_names]
@@ -67,6 +67,7 @@ class DiagnosisSystem:
         self.n, self.R_i = m["n_cells"], m["R_i"]
         self.R_pack = self.n * self.R_i
         self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
+        self.I_max = m["I_batt_max"]
         self.aU = filter_gain(dt, m["tau_U"])
         if self.dynamic:
             self.dl = Driveline(m)
@@ -76,18 +77,17 @@ class DiagnosisSystem:
             self.a_in = self.rf.g
             self.U_filt_min = sc["U_filt_min"]
 
-    def _gear_table(self, nu, test: str) -> list[float]:
+    def _gear_table(self, nu) -> list[float]:
+        # a number or a table of n_gears + 1 (load_calibration checked which)
         if isinstance(nu, (int, float)):
             return [float(nu)] * (self.n_gears + 1)
-        if not isinstance(nu, list) or len(nu) != self.n_gears + 1:
-            raise CalibrationError(f"calibration: system{self.number}.tests.{test}.nu: expected a "
-                                   f"number or {self.n_gears + 1} numbers (no gear, gears 1..{self.n_gears})")
         return [float(v) for v in nu]
 
     def init_state(self) -> dict:
         # r and valid are also the previous tick's: a residual's low-pass restarts on becoming valid
         return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,
-                "valid": [False] * self.n_tests, "failed": 0, **self.init_residual_state()}
+                "valid": [False] * self.n_tests, "failed": 0, "gear_cmd": None, "gear": 0,
+                **self.init_residual_state()}
 
     def init_residual_state(self) -> dict:
         return {}
@@ -106,6 +106,17 @@ class DiagnosisSystem:
         s[key] = y + self.aU * (u - y)
         return y
 
+    def sampled_gear(self, s: dict, x: dict[str, float]) -> int:
+        """The gear the tick's sensors were sampled in: the gear command of the tick
+        before. Like U_em_control, the tick's gear is applied from its sampling instant on,
+        so at a shift the bus carries the new gear with speeds of the old one (pairing
+        them put u_gb(new) w_gb(old) into w_em: 200 N m in System 1's T2 at a shift from
+        neutral into first). Kept in s["gear"], range 0..n_gears."""
+        cmd = min(max(int(round(x["gear"])), 0), self.n_gears)
+        s["gear"] = cmd if s["gear_cmd"] is None else s["gear_cmd"]
+        s["gear_cmd"] = cmd
+        return s["gear"]
+
     def speed_filters(self, s: dict, w: float, key_in: str = "w_in", key_lp: str = "w_lp") -> None:
         """A speed through the input filter and the low-pass of (4.7), in s[key_in] and
         s[key_lp]; both always run, as w_gb = w_gb,sens holds even while the model is
@@ -123,7 +134,7 @@ class DiagnosisSystem:
         r_all, valid_all = self.residuals(state, x, usable)
         r = [r_all[i] for i in self._pick]
         valid = [valid_all[i] for i in self._pick]
-        gear = min(max(int(round(x["gear"])), 0), self.n_gears)
+        gear = state["gear"]                     # the one the residuals used
         T, alarmed, tests = state["T"], state["failed"] if self.latch else 0, []
         for k in range(self.n_tests):
             ok = valid[k] and self.needs[k] <= usable

@@ -38,14 +38,14 @@ class System1(DiagnosisSystem):
     def residuals(self, s, x, usable):
         Uf_c = self.voltage_filter(s, "Uf_c", x["U_em_control"])
         Uf_s = self.voltage_filter(s, "Uf_s", x["U_em"])
-        gear = int(round(x["gear"]))
+        gear = self.sampled_gear(s, x)
         in_gear = 1 <= gear <= len(self.ratios)
         w_em = self.u_em * (self.ratios[gear - 1] if in_gear else 0.0) * x["w_gb"]
         E_oc = self.n * interp(x["SoC_est"], self.soc_tab, self.uoc_tab)
         r1 = x["U_em_control"] - x["U_em"]
         r2 = x["T_em"] - (Uf_c * self.k_i - w_em * self.k_a * self.k_i) / self.R
         U_f3 = x["I_em"] * self.R + w_em * self.k_a
-        I_b = battery_current(x["I_em"] * abs(U_f3), E_oc, self.R_pack, self.U_min)
+        I_b = battery_current(x["I_em"] * abs(U_f3), E_oc, self.R_pack, self.U_min, self.I_max)
         r3 = I_b - x["I_batt"]
         U_b4 = E_oc - self.R_pack * x["I_batt"]
         r4 = x["T_em"] * abs(Uf_s) - x["I_batt"] * U_b4 * self.k_i

@@ -46,7 +46,7 @@ class System2(DiagnosisSystem):
         Uf_c = self.voltage_filter(s, "Uf_c", x["U_em_control"])
         Uf_s = self.voltage_filter(s, "Uf_s", x["U_em"])
         self.speed_filters(s, x["w_gb"])
-        gear = int(round(x["gear"]))
+        gear = self.sampled_gear(s, x)
         in_gear = 1 <= gear <= len(self.ratios)
         u_gb = self.ratios[gear - 1] if in_gear else 0.0
         w_gb, w_em = x["w_gb"], self.u_em * u_gb * x["w_gb"]
@@ -56,7 +56,7 @@ class System2(DiagnosisSystem):
 
         r1 = x["U_em_control"] - x["U_em"]
         U_f2 = x["I_em"] * self.R + w_em * self.k_a
-        r2 = x["I_batt"] - battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min)
+        r2 = x["I_batt"] - battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min, self.I_max)
         r5 = Uf_s - U_f2                 # (2.3) on the sensors: U_filt = R_em I_em + k_a w_em
 
         s["engaged"], model_ok, start, update = self.validity.step(

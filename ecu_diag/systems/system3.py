@@ -78,7 +78,7 @@ class System3(DiagnosisSystem):
             s["soc_lp"] = x["SoC_est"]
         s["soc_lp"] += self.a_soc * (x["SoC_est"] - s["soc_lp"])
         self.speed_filters(s, x["w_gb"])
-        gear = int(round(x["gear"]))
+        gear = self.sampled_gear(s, x)
         in_gear = 1 <= gear <= len(self.ratios)
         u_gb = self.ratios[gear - 1] if in_gear else 0.0
         w_gb = x["w_gb"]
@@ -116,6 +116,7 @@ class System3(DiagnosisSystem):
         r1 = Ua - Ub
         I_em2 = (Uf - w_em * k_a) / R
         I_b2 = I_em2 * abs(Uf) / max(self.U_min, Ub)
+        I_b2 = max(-self.I_max, min(self.I_max, I_b2))          # (3.5): |I_batt| <= 300 A
         r2 = self.n * U_oc - self.n * self.R_i * I_b2 - Ub
         r3 = r4 = r5 = r6 = r7 = 0.0
         if model_ok:
