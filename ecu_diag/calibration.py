@@ -7,6 +7,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from ecu_diag.calibration_schema import Invalid, check
+
 DEFAULT = resources.files("ecu_diag") / "data" / "calibration.toml"
 
 
@@ -19,7 +21,7 @@ def load_calibration(path: Path | None = None) -> dict[str, Any]:
     try:
         text = Path(path).read_text() if path else DEFAULT.read_text()
         raw = tomllib.loads(text)
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise CalibrationError(f"{where}: {exc}") from None
 
     def strip(x):
@@ -29,7 +31,8 @@ def load_calibration(path: Path | None = None) -> dict[str, Any]:
             return {k: strip(v) for k, v in x.items()}
         return x
     cal = strip(raw)
-    for key in ("com", "dtc"):
-        if key not in cal:
-            raise CalibrationError(f"{where}: [{key}] missing")
+    try:
+        check(cal)
+    except Invalid as exc:
+        raise CalibrationError(f"{where}: {exc}") from None
     return cal

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import can
 
+from ecu_diag.calibration_schema import COMM_DTC
 from ecu_diag.com import Com, Tick
 from ecu_diag.dem import Dem
 from ecu_diag.systems import create as create_system
 from truckbus.codec import Encoder
 from truckbus.dbc import ECU, messages_from
-
-COMM_DTC = "lost_communication_plant"
 
 
 class Ecu:

@@ -14,7 +14,12 @@ from plant_sim.signals import TRUE_SIGNALS
 from truckbus.bus import BusError, open_bus
 from truckbus.dbc import DbcError
 
-USER_ERRORS = (ScenarioError, CycleError, ParameterError, OSError, DbcError)
+
+class UsageError(ValueError):
+    """Options that do not go together; the message says which and why."""
+
+
+USER_ERRORS = (ScenarioError, CycleError, ParameterError, OSError, DbcError, UsageError)
 
 
 def _positive(text: str) -> float:
@@ -93,6 +98,8 @@ def _run(args, parser) -> int:
     from plant_sim.simulator import Simulator
     from plant_sim.summary import summarize
 
+    if args.realtime and not (args.interface or args.channel or args.log):
+        raise UsageError("--realtime paces the frames on a bus: it needs -i/-c (or --log)")
     sc = _scenario(args, parser)
     for target in (args.out, args.summary, args.plot):
         if target is not None and not target.parent.exists():
@@ -174,14 +181,18 @@ def _print_summary(s: dict) -> None:
     e = s["energy_MJ"]
     print(f"{s['scenario']} ({s['cycle']}, seed {s['seed']}): {s['sim_time_s']:.1f} s, "
           f"{s['distance_km']:.2f} km")
-    print(f"  fuel            {s['fuel_l_per_100km']:.1f} l/100 km ({s['fuel_kg']:.2f} kg)")
+    per_100km = s["fuel_l_per_100km"]
+    fuel = f"{per_100km:.1f} l/100 km" if per_100km is not None else "not applicable (no distance driven)"
+    print(f"  fuel            {fuel} ({s['fuel_kg']:.2f} kg)")
     print(f"  speed error     RMS {s['rms_speed_error_kmh']:.2f} km/h, "
           f"max {s['max_speed_error_kmh']:.2f} km/h (full pedal {s['full_pedal_fraction']:.1%} of ticks)")
     print(f"  SoC             final {s['final_soc']:.3f}, min {s['min_soc']:.3f}, "
           f"max {s['max_soc']:.3f}")
     print(f"  energy balance  in {e['in']:.1f} MJ, out {e['out']:.1f} MJ, "
           f"error {e['relative_error']:+.3%}")
-    print(f"  speed           {s['wall_time_s']:.1f} s wall, {s['realtime_factor']:.0f}x real time")
+    factor = s["realtime_factor"]
+    print(f"  speed           {s['wall_time_s']:.1f} s wall"
+          + (f", {factor:.0f}x real time" if factor is not None else ""))
     if "frames_sent" in s:
         print(f"  bus             {s['frames_sent']} frames sent", end="")
         if "deadline_misses_over_5ms" in s:

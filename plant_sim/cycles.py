@@ -27,6 +27,8 @@ class Cycle:
     time_s: np.ndarray
     speed_mps: np.ndarray
     slope_rad: np.ndarray
+    source: str | None = None       # the file of a CSV cycle, for messages
+    lines: tuple[int, ...] = ()     # its line of each point
 
     @property
     def duration_s(self) -> float:
@@ -101,7 +103,7 @@ def read_csv_cycle(path: Path) -> Cycle:
         if unknown:
             raise CycleError(f"{path}:1: unknown column(s) {', '.join(sorted(unknown))}; "
                              "expected time_s, speed_kmh and optionally slope_percent or slope_rad")
-        t, v, a = [], [], []
+        t, v, a, lines = [], [], [], []
         for lineno, row in enumerate(reader, start=2):
             if not row or all(not c.strip() for c in row):
                 continue
@@ -120,10 +122,11 @@ def read_csv_cycle(path: Path) -> Cycle:
             if t and ti <= t[-1]:
                 raise CycleError(f"{path}:{lineno}: time_s must increase, got {ti} after {t[-1]}")
             t.append(ti)
+            lines.append(lineno)
             v.append(vi / 3.6)
             a.append(math.atan(ai / 100.0) if slope_col == "slope_percent" else ai)
     if len(t) < 2:
         raise CycleError(f"{path}: needs at least two rows of data")
     if t[0] != 0.0:
         raise CycleError(f"{path}:2: time_s must start at 0, got {t[0]}")
-    return Cycle(path.stem, np.array(t), np.array(v), np.array(a))
+    return Cycle(path.stem, np.array(t), np.array(v), np.array(a), str(path), tuple(lines))

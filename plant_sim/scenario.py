@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from plant_sim.cycles import BUILTIN, Cycle, CycleError, load_cycle
 from plant_sim.faults import PARAMETER_FAULTS, Fault
 from plant_sim.params import ParameterError, apply_overrides, load_parameter_file, values
@@ -38,9 +40,42 @@ class Scenario:
     path: Path | None = None
 
     def parameters(self) -> dict[str, dict[str, Any]]:
-        """Truck parameters (values only) with this scenario's overrides applied."""
+        """Truck parameters (values only) with this scenario's overrides applied; the cycle
+        is checked against the truck they describe (ScenarioError if it cannot follow it)."""
         where = f"{self.path or 'scenario'}: vehicle"
-        return values(apply_overrides(load_parameter_file(), self.vehicle, where))
+        p = values(apply_overrides(load_parameter_file(), self.vehicle, where))
+        check_reachable(self.cycle, p)
+        return p
+
+
+def top_speed_mps(p: dict[str, dict[str, Any]]) -> float:
+    """The speed above which neither machine can turn the wheels, in top gear: the
+    gearbox input at the faster of the engine's governor speed (where its full-load curve
+    ends) and the EM's no-load speed at the full pack's open-circuit voltage (its local
+    controller limits U_em to the battery voltage), v = w / (u_gb,min u_final) r_w.
+    In a parallel hybrid the EM can turn the shaft past the governor (dragging the engine,
+    or with the clutch open), so the faster machine bounds the truck."""
+    w_governor = p["engine"]["full_load_speed"][-1] * math.pi / 30.0
+    U_full = p["buffer"]["n_cells"] * max(p["buffer"]["U_oc_table"])
+    w_em = U_full / p["electricmotor"]["k_a"] / p["mechanicaljoin"]["u_em"]
+    u_total = min(p["gearbox"]["ratios"]) * p["chassis"]["u_final"]
+    return max(w_governor, w_em) / u_total * p["chassis"]["r_w"]
+
+
+def check_reachable(cycle: Cycle, p: dict[str, dict[str, Any]]) -> None:
+    """Refuse a reference speed above the top speed. No margin is added: the bound
+    already leaves out every road load and loss, so a reference above it can never be
+    driven, while one below it may merely be tracked with an error the summary shows."""
+    v_max = top_speed_mps(p)
+    over = np.flatnonzero(cycle.speed_mps > v_max)
+    if not len(over):
+        return
+    i = int(over[0])
+    at = (f"{cycle.source}:{cycle.lines[i]}" if cycle.source and cycle.lines
+          else f"cycle {cycle.name} at {cycle.time_s[i]:g} s")
+    raise ScenarioError(f"{at}: reference speed {cycle.speed_mps[i] * 3.6:g} km/h is above the "
+                        f"truck's top speed of {v_max * 3.6:.1f} km/h (engine governor or EM "
+                        f"no-load speed in top gear)")
 
 
 def _number(where: str, x: Any, lo: float = -math.inf, hi: float = math.inf,
@@ -141,6 +176,8 @@ def build(where: str, raw: dict[str, Any], base_dir: Path | None = None,
         scen.parameters()
     except ParameterError as exc:
         raise ScenarioError(str(exc)) from None
+    except ScenarioError as exc:          # the cycle is beyond the truck
+        raise ScenarioError(f"{where}: cycle: {exc}") from None
     return scen
 
 
