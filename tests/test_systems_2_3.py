@@ -8,7 +8,13 @@ import pytest
 
 from bench.loop import run_loop
 from bench.scenarios import SYSTEM_NOISE
+from ecu_diag.calibration import load_calibration
+from ecu_diag.com import Com
+from ecu_diag.systems import create
+from plant_sim.publisher import Publisher
 from plant_sim.scenario import build
+from plant_sim.simulator import Simulator
+from truckbus.dbc import load_database
 
 
 def _trace(system, fault=None, magnitude=None, duration=80.0, seed=2):
@@ -18,16 +24,50 @@ def _trace(system, fault=None, magnitude=None, duration=80.0, seed=2):
     return run_loop(build("test", raw), system)
 
 
+def _ticks(duration: float, system: int, seed: int = 2):
+    """Decoded ticks of a short FTP75 run with the system's noise, as the ECU gets them."""
+    db = load_database()
+    sim = Simulator(build("test", {"cycle": "ftp75", "seed": seed, "duration_s": duration,
+                                   "noise": SYSTEM_NOISE[system]}))
+    pub, com = Publisher(db, sim.names, sim.sensors.names), Com(db, 3)
+    ticks = []
+    while not sim.done:
+        k = sim.k
+        row = sim.step()
+        for f in pub.frames(k, row[0], row):
+            ticks += com.receive(f)
+    return com, ticks + com.flush()
+
+
 @pytest.mark.parametrize("system", [2, 3])
 def test_dynamic_tests_wait_3_s_after_engagement_and_10_s_more_for_the_cusum(system):
-    tr = _trace(system)
-    assert not tr.alarm.any()
-    k = tr.test_names.index("T3")
-    valid = tr.valid[:, k]
-    assert valid.any()
-    start = np.flatnonzero(valid)[0]
-    # nothing valid before 13 s of continuous engagement: at 80 Hz at least 1040 ticks in
-    assert start >= 1040
+    cal = load_calibration()
+    com, ticks = _ticks(120.0, system)
+    d = create(system, cal, {s.name: m.name for m in com.messages for s in m.signals},
+               cal["com"]["tick_period"])
+    state, k3 = d.init_state(), d.test_names.index("T3")
+    valid, engaged, prev_gear = [], [], 0
+    for t in ticks:
+        valid.append(d.step(state, t.values, frozenset(com.names)).tests[k3]["valid"])
+        # the sensors of a tick were sampled in the gear of the tick before
+        engaged.append(prev_gear >= 1 and t.values["clutch"] >= 0.5)
+        prev_gear = int(round(t.values["gear"]))
+    valid, engaged = np.array(valid), np.array(engaged)
+    wait = round((cal[f"system{system}"]["engaged_delay_s"] + cal[f"system{system}"]["cusum_holdoff_s"])
+                 / cal["com"]["tick_period"])
+    starts = np.flatnonzero(np.diff(engaged.astype(int)) == 1) + 1
+    ends = np.append(np.flatnonzero(np.diff(engaged.astype(int)) == -1) + 1, len(engaged))
+    long_spans = 0
+    for s in starts:
+        e = ends[ends > s][0]
+        first = np.flatnonzero(valid[s:e])
+        if e - s > wait:                 # engaged long enough: valid from exactly 13 s on
+            long_spans += 1
+            assert first[0] == wait and valid[s + wait:e].all()
+        else:
+            assert not len(first)
+    assert long_spans >= 2
+    assert not valid[~engaged].any()
 
 
 def _first_alarm_s(tr, test: str) -> float:
