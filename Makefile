@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench docs clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,13 +21,22 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# each benchmark prints its figures and writes them to out/bench/*.json for make docs
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_plant.py
-	$(BIN)/python benchmarks/bench_ecu.py --system 1
-	$(BIN)/python benchmarks/bench_ecu.py --system 2
-	$(BIN)/python benchmarks/bench_ecu.py --system 3
-	$(BIN)/python benchmarks/bench_loop.py
-	$(BIN)/truck-bench complexity
+	mkdir -p out/bench
+	$(BIN)/python benchmarks/bench_plant.py --json out/bench/plant.json
+	$(BIN)/python benchmarks/bench_ecu.py --system 1 --json out/bench/ecu_system1.json
+	$(BIN)/python benchmarks/bench_ecu.py --system 2 --json out/bench/ecu_system2.json
+	$(BIN)/python benchmarks/bench_ecu.py --system 3 --json out/bench/ecu_system3.json
+	$(BIN)/python benchmarks/bench_loop.py --duration 600 --repeat 3 --json out/bench/loop.json
+	$(BIN)/python benchmarks/bench_loop.py --realtime --duration 60 --json out/bench/loop_realtime.json
+	$(BIN)/truck-bench complexity --json out/bench/complexity.json
+
+# the generated tables of README.md and docs/: from out/bench when there is one, then
+# from what docs/results/ holds
+docs: $(STAMP)
+	if [ -d out/bench ]; then $(BIN)/truck-bench docs --benchmarks out/bench; fi
+	$(BIN)/truck-bench docs
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

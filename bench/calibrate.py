@@ -1,6 +1,6 @@
 """Derive each test's CUSUM offset nu and threshold J from fault-free runs.
 
-The rule (README): nu_k(gear) is the 99th percentile of |r_k| over the valid ticks of
+The rule (docs/diagnosis.md): nu_k(gear) is the 99th percentile of |r_k| over the valid ticks of
 the fault-free calibration runs in that gear (index 0: no gear), so E{|r| - nu} < 0
 without a fault; a gear with fewer than MIN_TICKS valid ticks gets the percentile over
 all gears. J_k is MARGIN times the largest CUSUM quantity T_k any calibration run

@@ -68,6 +68,16 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
     cx = add("complexity", "run-time complexity of the diagnosis systems (spec 4.6.1): tests, "
              "states and the step's cost on one recorded stream")
     cx.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
+    cx.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
+    dc = add("docs", "regenerate the result tables of README.md and docs/*.md from docs/results/")
+    dc.add_argument("--evaluation", type=Path, metavar="REPORT.json",
+                    help="copy this ecu-diag evaluate report to docs/results/evaluation.json first")
+    dc.add_argument("--benchmarks", type=Path, metavar="DIR",
+                    help="collect the --json files of make bench in DIR into "
+                         "docs/results/benchmarks.json first")
+    dc.add_argument("--check", action="store_true",
+                    help="write nothing; exit 1 naming the page whose tables differ from docs/results/")
+    dc.add_argument("--root", type=Path, help="the checkout (default: the one this bench is in)")
     return parser
 
 
@@ -137,9 +147,18 @@ def _calibrate(args) -> int:
 
 def _complexity(args) -> int:
     from bench.complexity import measure
-    for row in measure(seconds=args.seconds):
+    rows = measure(seconds=args.seconds)
+    for row in rows:
         print(row)
+    if args.json:
+        from bench.docs import write_figures
+        write_figures(args.json, "complexity", {"seconds": args.seconds, "rows": rows})
     return 0
+
+
+def _docs(args) -> int:
+    from bench.docs import run
+    return run(args.root, args.evaluation, args.benchmarks, args.check)
 
 
 def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:
@@ -150,7 +169,7 @@ def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:
     only = set(ECU_DIAG_COMMANDS) if prog == "ecu-diag" else None
     args = build_parser(prog, only).parse_args(argv)
     commands = {"calibrate": _calibrate, "evaluate": _evaluate, "structure": _structure,
-                "complexity": _complexity}
+                "complexity": _complexity, "docs": _docs}
     try:
         return commands[args.command](args)
     except (CalibrationError, OSError, ValueError) as exc:   # ScenarioError, StructureError are ones

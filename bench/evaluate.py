@@ -15,6 +15,7 @@ from ecu_diag.calibration import load_calibration
 from ecu_diag.isolation import names
 from bench.loop import Trace, run_loop
 from bench.scenarios import SYSTEM_NOISE
+from bench.stats import upper_bound
 from plant_sim.scenario import Scenario, load_scenario
 
 EVALUATION_SEEDS = tuple(range(1, 11))
@@ -140,42 +141,73 @@ def _median(xs):
     return float(np.median(xs)) if xs else None
 
 
+DELAYS = ("detection_time_s", "first_isolation_time_s", "isolation_time_s")
+TABLE_HEADER = ["| scenario | false alarm (95 % upper bound) | detected | median detection delay | "
+                "first isolated | median first isolation delay | isolated to the end | median delay | "
+                "confirmed DTCs | spec |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+
+def scenario_summary(rs: list[dict]) -> dict:
+    """All seeds of one (system, scenario): runs, false alarms, and for each of DELAYS the
+    number of runs that reached it and the median delay after the fault (None: none did)."""
+    out = {"scenario": rs[0]["scenario"], "fault": rs[0]["fault"], "runs": len(rs),
+           "false_alarms": sum(r["false_alarm"] for r in rs),
+           "confirmed_dtcs": sorted({c["dtc"] for r in rs for c in r["confirmed_dtcs"]})}
+    for key in DELAYS:
+        d = [r[key] - r["fault_time_s"] if r[key] is not None else None for r in rs]
+        out[key] = (sum(x is not None for x in d), _median(d))
+    return out
+
+
+def system_summaries(rows: list[dict], system: int) -> list[dict]:
+    """scenario_summary of each scenario of ``system``, sorted by scenario name."""
+    return [scenario_summary([r for r in rows if r["system"] == system and r["scenario"] == scen])
+            for scen in sorted({r["scenario"] for r in rows if r["system"] == system})]
+
+
+def table_row(system: int, s: dict) -> str:
+    n = s["runs"]
+    if s["fault"]:
+        cells = []
+        for key in DELAYS:
+            count, med = s[key]
+            cells += [f"{count}/{n}", f"{med:.2f} s" if med is not None else "-"]
+    else:
+        cells = ["-"] * 6
+    cells.append(", ".join(s["confirmed_dtcs"]) or "none")
+    fa = s["false_alarms"]
+    fa_cell = f"{fa}/{n} (≤ {100 * upper_bound(fa, n):.0f} %)"
+    return (f"| {s['scenario']} | {fa_cell} | " + " | ".join(cells)
+            + f" | {SPEC.get(system, {}).get(s['scenario'], '')} |")
+
+
+def system_table(rows: list[dict], system: int) -> list[str]:
+    """The markdown table of one system: a row per scenario."""
+    return TABLE_HEADER + [table_row(system, s) for s in system_summaries(rows, system)]
+
+
+def activation(rows: list[dict], system: int) -> str:
+    """Fraction of ticks each test of ``system`` is valid, mean over its runs."""
+    act = {}
+    for r in rows:
+        if r["system"] == system:
+            for k, v in r["activation"].items():
+                act.setdefault(k, []).append(v)
+    return ("Activation (fraction of ticks each test is valid, mean over runs): "
+            + ", ".join(f"{k} {np.mean(v):.2f}" for k, v in act.items()))
+
+
 def markdown(rows: list[dict], figures) -> str:
     out = ["# Evaluation of the diagnosis systems", "",
            "Each row: all seeds of one scenario. Delays are from the fault at 400 s. 'First "
            "isolated': the candidate set is exactly the true fault for the first time; 'isolated "
            "to the end': it is so from then to the end of the cycle. Confirmed DTCs: every DTC "
-           "the ECU confirmed in any seed's run.", ""]
+           "the ECU confirmed in any seed's run. False alarm: runs with one, and the one-sided "
+           "95 % Clopper-Pearson upper bound of the false-alarm rate.", ""]
     for system in sorted({r["system"] for r in rows}):
-        out += [f"## System {system}", "",
-                "| scenario | false alarm | detected | median detection delay | first isolated | "
-                "median first isolation delay | isolated to the end | median delay | "
-                "confirmed DTCs | spec |",
-                "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-        for scen in sorted({r["scenario"] for r in rows if r["system"] == system}):
-            rs = [r for r in rows if r["system"] == system and r["scenario"] == scen]
-            n = len(rs)
-            fa = sum(r["false_alarm"] for r in rs)
-            if rs[0]["fault"]:
-                cells = []
-                for key in ("detection_time_s", "first_isolation_time_s", "isolation_time_s"):
-                    d = [r[key] - r["fault_time_s"] if r[key] is not None else None for r in rs]
-                    med = _median(d)
-                    cells += [f"{sum(x is not None for x in d)}/{n}",
-                              f"{med:.2f} s" if med is not None else "-"]
-            else:
-                cells = ["-"] * 6
-            dtcs = sorted({c["dtc"] for r in rs for c in r["confirmed_dtcs"]})
-            cells.append(", ".join(dtcs) or "none")
-            out.append(f"| {scen} | {fa}/{n} | " + " | ".join(cells)
-                       + f" | {SPEC.get(system, {}).get(scen, '')} |")
-        act = {}
-        for r in rows:
-            if r["system"] == system:
-                for k, v in r["activation"].items():
-                    act.setdefault(k, []).append(v)
-        out += ["", "Activation (fraction of ticks each test is valid, mean over runs): "
-                + ", ".join(f"{k} {np.mean(v):.2f}" for k, v in act.items()), ""]
+        out += [f"## System {system}", ""] + system_table(rows, system)
+        out += ["", activation(rows, system), ""]
         for s, scen in figures:
             if s == system:
                 out.append(f"![System {system}, {scen}](system{system}_{scen}.png)")

@@ -1,15 +1,17 @@
 """Benchmark: the ECU's cost per tick -- receive from a python-can bus, check, decode,
 assemble, run the diagnoser slot, encode its frames -- p50 and p99 in microseconds.
-Target (issue 3): p99 < 1 ms in CPython."""
+Target: p99 < 1 ms in CPython."""
 
 from __future__ import annotations
 
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import can
 
+from bench.docs import write_figures
 from ecu_diag.calibration import load_calibration
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
@@ -22,6 +24,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
     ap.add_argument("--system", type=int, default=1, choices=(1, 2, 3))
+    ap.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
     args = ap.parse_args()
     db = load_database()
     sim = Simulator(from_cycle("ftp75", seed=1, duration_s=args.seconds))
@@ -48,6 +51,11 @@ def main() -> None:
     print(f"ECU system {args.system} ({ecu.diagnoser.n_tests} tests), {len(costs)} ticks")
     print(f"cost per tick: p50 {p(0.50):.0f} us, p99 {p(0.99):.0f} us, "
           f"max {costs[-1]:.0f} us, mean {statistics.mean(costs):.0f} us (target p99 < 1000 us)")
+    write_figures(args.json, "ecu", {
+        "system": args.system, "tests": ecu.diagnoser.n_tests, "sim_s": args.seconds,
+        "ticks": len(costs), "p50_us": round(p(0.50), 1), "p99_us": round(p(0.99), 1),
+        "max_us": round(costs[-1], 1), "mean_us": round(statistics.mean(costs), 1),
+        "target": "p99 < 1 ms"})
 
 
 if __name__ == "__main__":

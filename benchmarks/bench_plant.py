@@ -1,26 +1,29 @@
 """Benchmark: a full FTP75 at 80 Hz with sensors and noise, single process.
 
 Prints the median wall time and realtime factor over --repeat runs and the peak
-resident memory of the process. Targets (issue 2): >= 100x real time, < 300 MB.
+resident memory of the process. Targets: >= 100x real time, < 300 MB.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import resource
 import statistics
 import time
+from pathlib import Path
 
+from bench.docs import machine, write_figures
 from plant_sim.scenario import from_cycle
 from plant_sim.simulator import Simulator
+
+TARGETS = {"realtime_factor": "≥ 100× real time", "peak_rss_mb": "< 300 MB"}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cycle", default="ftp75")
+    ap.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
     args = ap.parse_args()
     walls = []
     for i in range(args.repeat):
@@ -32,13 +35,19 @@ def main() -> None:
     sim_s = float(r["time_s"][-1])
     med = statistics.median(walls)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}")
+    m = machine()
+    print(f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}")
     print(f"{args.cycle}: {sim_s:.0f} s simulated, {len(r.data)} ticks, "
           f"{sim.substeps} sub-steps per tick")
     print(f"wall time: median {med:.2f} s (min {min(walls):.2f}, max {max(walls):.2f})")
     print(f"realtime factor: median {sim_s / med:.0f}x (target >= 100x)")
     print(f"peak memory (max RSS): {peak_mb:.0f} MB (target < 300 MB)")
+    write_figures(args.json, "plant", {
+        "cycle": args.cycle, "runs": args.repeat, "sim_s": sim_s, "ticks": len(r.data),
+        "substeps": sim.substeps, "wall_s_median": round(med, 3),
+        "wall_s_min": round(min(walls), 3), "wall_s_max": round(max(walls), 3),
+        "realtime_factor": round(sim_s / med, 1), "peak_rss_mb": round(peak_mb, 1),
+        "targets": TARGETS})
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ def test_no_fuel_while_the_em_alone_propels(ftp75_run):
     idle_band = P["engine"]["w_idle"] + P["engine"]["w_idle_offset"]
     em_alone = (r["T_em"] > 5.0) & (r["T_ice_req"] < P["engine"]["T_cutoff"]) \
         & (r["w_ice_sens"] >= idle_band)
-    assert em_alone.sum() > 200          # about 6 s on FTP75 (README)
+    assert em_alone.sum() > 200          # about 6 s on FTP75 (docs/model.md)
     assert np.all(r["fuel_rate"][em_alone] == 0.0)
 
 

@@ -1,4 +1,4 @@
-"""The spec's stated figures hold for the parameter file (issue: 'a test checks each')."""
+"""The spec's stated figures hold for the parameter file, each checked by a test."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The structural analysis (spec §4.4, issue 5): the test design is computed by the Fault
+"""The structural analysis (spec §4.4): the test design is computed by the Fault
 Diagnosis Toolbox from bench/data/structure.toml and checked against the ECU."""
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ def test_large_errors_only_lag_behind_at_full_pedal(name, request):
 @pytest.mark.parametrize("name, rms_kmh, max_kmh", [("ftp75_run", 1.3, 11.0),
                                                     ("eudc_run", 1.4, 7.5)])
 def test_whole_cycle_tracking_stays_at_its_measured_level(name, rms_kmh, max_kmh, request):
-    # Whole-cycle figures include the power-limited stretches (README: a 515 kW, 40 t
+    # Whole-cycle figures include the power-limited stretches (docs/model.md: a 515 kW, 40 t
     # truck cannot follow FTP75's hill or EUDC's 100-120 km/h ramp).
     r = request.getfixturevalue(name)
     err = (r["v_ref"] - r["v"]) * 3.6

@@ -11,7 +11,7 @@ import can
 
 from truckbus.e2e import crc_byte_index, frame_crc, next_counter
 
-# Kinds of refused frames, counted by the receiver (ECU health, spec of issue 3)
+# Kinds of refused frames, counted by the receiver (ECU health)
 REFUSALS = ("unknown_id", "bad_dlc", "bad_crc", "bad_counter", "out_of_range")
 
 

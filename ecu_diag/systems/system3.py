@@ -19,7 +19,7 @@ T6  (4.2) with the shaft speed from the EM, w_em = (U_filt - I_em R_em) / k_a, I
     in T5, w_gb = w_em / (u_em u_gb), and its derivative through the same transformation
     (w_em low-passed every tick, like w_gb, for (4.7)); not valid when |U_filt| < 1 V
                                                                (f_em_ki, f_em_R, f_pe, f_batt_sc, _b)
-T7  an extra test (issue 5; `enabled` in the calibration): T6 with I_batt from the battery
+T7  an extra test (not in Table 4.7; `enabled` in the calibration): T6 with I_batt from the battery
     controller's SoC_est, I_batt = -C_batt dSoC_est/dt through a filtered derivative, and
     U_batt = n U_oc(SoC) - n R_i I_batt from the model: no voltage sensor. It is MSO 45 of
     `ecu-diag structure --system 3`, sensitive to f_em_ki and not to f_w_gb_sens, which

@@ -1,0 +1,303 @@
+"""truck-bench docs: the result tables of README.md and docs/*.md, generated from the
+committed inputs in docs/results/.
+
+- ``docs/results/evaluation.json``: a copy of an ``ecu-diag evaluate`` report.json (a row
+  per run, bench.evaluate.summarize); the tables are bench.evaluate's own.
+- ``docs/results/benchmarks.json``: the figures of ``make bench`` (each benchmark's
+  ``--json FILE``, collected from one folder) and the machine they were measured on.
+
+A generated block is everything between ``<!-- generated: NAME -->`` and
+``<!-- end generated -->``; the rest of a page is written by hand and left alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent          # the checkout this bench is in
+EVALUATION = Path("docs/results/evaluation.json")
+BENCHMARKS = Path("docs/results/benchmarks.json")
+BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
+ROW_KEYS = ("system", "scenario", "fault", "seed", "fault_time_s", "detection_time_s",
+            "first_isolation_time_s", "isolation_time_s", "false_alarm", "activation",
+            "confirmed_dtcs")
+BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "complexity")
+
+
+# -- what the benchmarks write ----------------------------------------------------------
+
+def machine() -> dict:
+    """CPU model (from /proc/cpuinfo where there is one), cores, Python version."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version()}
+
+
+def write_figures(path: Path | None, benchmark: str, figures: dict) -> None:
+    """A benchmark's ``--json FILE``: the figures it prints, with the machine."""
+    if path is None:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record = {"benchmark": benchmark, "machine": machine(), **figures}
+    path.write_text(json.dumps(record, indent=1) + "\n")
+
+
+# -- inputs ------------------------------------------------------------------------------
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not JSON ({exc})") from None
+
+
+def check_rows(rows, path: Path) -> list[dict]:
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
+        raise ValueError(f"{path}: expected the list of rows of an ecu-diag evaluate report.json")
+    for i, r in enumerate(rows):
+        missing = [k for k in ROW_KEYS if k not in r]
+        if missing:
+            raise ValueError(f"{path}: row {i} has no {', '.join(missing)}")
+    return rows
+
+
+def collect_benchmarks(folder: Path) -> dict:
+    """The ``--json`` files of one ``make bench`` in ``folder`` -> benchmarks.json."""
+    out: dict = {}
+    machines = set()
+    for path in sorted(folder.glob("*.json")):
+        rec = _read_json(path)
+        kind = rec.get("benchmark") if isinstance(rec, dict) else None
+        if kind not in BENCHMARK_KINDS:
+            raise ValueError(f"{path}: not a benchmark record (key 'benchmark' one of "
+                             f"{', '.join(BENCHMARK_KINDS)})")
+        machines.add(json.dumps(rec["machine"], sort_keys=True))
+        if kind == "ecu":
+            out.setdefault("ecu", []).append(rec)
+        else:
+            out[kind] = rec
+    if not out:
+        raise ValueError(f"--benchmarks {folder}: no benchmark JSON files in it")
+    if len(machines) > 1:
+        raise ValueError(f"--benchmarks {folder}: the files come from different machines")
+    out["ecu"] = sorted(out.get("ecu", []), key=lambda r: r["system"])
+    return {"machine": json.loads(machines.pop()), **out}
+
+
+# -- rendering ---------------------------------------------------------------------------
+
+def _seeds(seeds) -> str:
+    seeds = sorted(set(seeds))
+    if len(seeds) == 1:
+        return f"seed {seeds[0]}"
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"seeds {seeds[0]}–{seeds[-1]}"
+    return "seeds " + ", ".join(map(str, seeds))
+
+
+def _median_of(runs: int) -> str:
+    return f"median of {runs} runs" if runs > 1 else "one run"
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def _no_evaluation() -> str:
+    return (f"*No evaluation in `{EVALUATION}`: run `ecu-diag evaluate` and "
+            f"`truck-bench docs --evaluation DIR/report.json`.*\n")
+
+
+def _no_benchmarks() -> str:
+    return f"*No benchmark figures in `{BENCHMARKS}`: run `make bench`, then `make docs`.*\n"
+
+
+def evaluation_system(rows: list[dict] | None, system: int) -> str:
+    from bench.evaluate import activation, system_table
+    if rows is None:
+        return _no_evaluation()
+    mine = [r for r in rows if r["system"] == system]
+    if not mine:
+        return f"*System {system} is not in `{EVALUATION}`.*\n"
+    lines = [f"From `{EVALUATION}`: {len(mine)} runs, {_seeds(r['seed'] for r in mine)}.", ""]
+    lines += system_table(rows, system) + ["", activation(rows, system) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def _ecu_p99(bench: dict | None, system: int) -> str:
+    for rec in (bench or {}).get("ecu", []):
+        if rec["system"] == system:
+            return f"{rec['p99_us']:.0f} µs"
+    return "–"
+
+
+def headline(rows: list[dict] | None, bench: dict | None) -> str:
+    from bench.evaluate import system_summaries
+    lines = ["| system | fault-free runs with a false alarm | faults isolated to the end in "
+             "every run | median delay until isolated to the end, range over the faults | ECU cost per "
+             "tick, p99 |", "| --- | --- | --- | --- | --- |"]
+    for system in (1, 2, 3):
+        s = system_summaries(rows or [], system)
+        if not s:
+            continue
+        free = [x for x in s if not x["fault"]]
+        faults = [x for x in s if x["fault"]]
+        fa = (f"{sum(x['false_alarms'] for x in free)}/{sum(x['runs'] for x in free)}"
+              if free else "–")
+        whole = sum(x["isolation_time_s"][0] == x["runs"] for x in faults)
+        meds = [x["isolation_time_s"][1] for x in faults if x["isolation_time_s"][1] is not None]
+        span = sorted({_g(min(meds)), _g(max(meds))}, key=float) if meds else []
+        delay = "–".join(span) + " s" if meds else "never"
+        lines.append(f"| {system} | {fa} | {whole}/{len(faults)} | {delay} | "
+                     f"{_ecu_p99(bench, system)} |")
+    if rows is None:
+        lines = [_no_evaluation().rstrip()]
+    else:
+        lines += ["", f"FTP75, faults at 400 s, {_seeds(r['seed'] for r in rows)} "
+                  f"(`{EVALUATION}`)."]
+    if bench and "plant" in bench:
+        p = bench["plant"]
+        lines.append(f"The plant alone runs {p['cycle'].upper()} at {p['realtime_factor']:.0f}× "
+                     f"real time ({_median_of(p['runs'])}; `{BENCHMARKS}`, {_machine(bench)}).")
+    else:
+        lines.append(_no_benchmarks().rstrip())
+    return "\n".join(lines) + "\n"
+
+
+def _machine(bench: dict) -> str:
+    m = bench["machine"]
+    return f"{m['cpu']}, {m['cores']} cores, Python {m['python']}"
+
+
+def benchmarks(bench: dict | None) -> str:
+    if not bench:
+        return _no_benchmarks()
+    rows = ["| benchmark | measured | target |", "| --- | --- | --- |"]
+    if "plant" in bench:
+        p = bench["plant"]
+        rows += [f"| plant alone, {p['cycle'].upper()} at 80 Hz with sensors and noise "
+                 f"(`bench_plant.py`) | {p['realtime_factor']:.0f}× real time: {p['sim_s']:.0f} s "
+                 f"in {p['wall_s_median']:.2f} s wall, {_median_of(p['runs'])} "
+                 f"({p['wall_s_min']:.2f}–{p['wall_s_max']:.2f}), {p['ticks']} ticks | "
+                 f"{p['targets']['realtime_factor']} |",
+                 f"| plant peak memory (`bench_plant.py`) | {p['peak_rss_mb']:.0f} MB RSS | "
+                 f"{p['targets']['peak_rss_mb']} |"]
+    for e in bench.get("ecu", []):
+        rows.append(f"| ECU cost per tick, System {e['system']} ({e['tests']} tests; receive, "
+                    f"check, decode, diagnose, encode; `bench_ecu.py --system {e['system']}`) | "
+                    f"p50 {e['p50_us']:.0f} µs, p99 {e['p99_us']:.0f} µs, max {e['max_us']:.0f} "
+                    f"µs over {e['ticks']} ticks | {e['target']} |")
+    if "loop" in bench:
+        lp = bench["loop"]
+        rows.append(f"| plant and ECU over the hub, accelerated, {lp['sim_s']:.0f} s of FTP75 "
+                    f"(`bench_loop.py`) | {lp['realtime_factor']:.1f}× real time, "
+                    f"{_median_of(lp['runs'])}; {lp['frames']} plant frames, ECU got {lp['ecu_ticks']} "
+                    f"of {lp['plant_ticks']} ticks, {lp['refused']} refused, {lp['timeouts']} "
+                    f"timeouts | {lp['target']} |")
+    if "loop_realtime" in bench:
+        lr = bench["loop_realtime"]
+        rows.append(f"| plant and ECU over the hub, real time, {lr['sim_s']:.0f} s of FTP75 "
+                    f"(`bench_loop.py --realtime`) | {lr['deadline_misses_over_5ms']} ticks more "
+                    f"than 5 ms late (worst {lr['worst_lateness_ms']:.2f} ms); ECU got "
+                    f"{lr['ecu_ticks']} of {lr['plant_ticks']} ticks, {lr['refused']} refused, "
+                    f"{lr['timeouts']} timeouts | {lr['target']} |")
+    return "\n".join([f"Machine: {_machine(bench)}.", ""] + rows) + "\n"
+
+
+def complexity(bench: dict | None) -> str:
+    if not bench or "complexity" not in bench:
+        return _no_benchmarks()
+    c = bench["complexity"]
+    rows = [f"{c['seconds']:.0f} s of FTP75 ticks through each system's step "
+            f"(`truck-bench complexity`; {_machine(bench)}).", "",
+            "| system | tests | of them dynamic | scalar states | step p50 | step p99 |",
+            "| --- | --- | --- | --- | --- | --- |"]
+    for r in c["rows"]:
+        rows.append(f"| {r['system']} | {r['tests']} | {r['dynamic_tests']} | {r['states']} | "
+                    f"{r['step_us_p50']:.1f} µs | {r['step_us_p99']:.1f} µs |")
+    return "\n".join(rows) + "\n"
+
+
+def renderers(rows: list[dict] | None, bench: dict | None) -> dict:
+    out = {f"evaluation-system{n}": (lambda n=n: evaluation_system(rows, n)) for n in (1, 2, 3)}
+    out.update({"headline": lambda: headline(rows, bench),
+                "benchmarks": lambda: benchmarks(bench),
+                "complexity": lambda: complexity(bench)})
+    return out
+
+
+# -- pages -------------------------------------------------------------------------------
+
+def pages(root: Path) -> list[Path]:
+    return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+
+
+def render_page(text: str, blocks: dict, name: str) -> tuple[str, list[str]]:
+    """``text`` with every generated block regenerated, and the names of those that changed."""
+    changed = []
+
+    def fill(m: re.Match) -> str:
+        if m.group(2) not in blocks:
+            raise ValueError(f"{name}: unknown generated block {m.group(2)!r} "
+                             f"(known: {', '.join(blocks)})")
+        body = blocks[m.group(2)]()
+        if body != m.group(3):
+            changed.append(m.group(2))
+        return m.group(1) + body + m.group(4)
+
+    new = BLOCK.sub(fill, text)
+    opened = text.count("<!-- generated:")
+    if opened != len(BLOCK.findall(text)):
+        raise ValueError(f"{name}: a '<!-- generated: NAME -->' without its '<!-- end generated -->'")
+    return new, changed
+
+
+def run(root: Path | None = None, evaluation: Path | None = None,
+        benchmarks_dir: Path | None = None, check: bool = False) -> int:
+    root = Path(root) if root else ROOT
+    if not (root / "docs").is_dir():
+        raise ValueError(f"{root}: no docs/ folder (pass --root, the checkout)")
+    if check and (evaluation or benchmarks_dir):
+        raise ValueError("--check writes nothing: leave out --evaluation and --benchmarks")
+    if evaluation:
+        src = evaluation / "report.json" if evaluation.is_dir() else evaluation
+        check_rows(_read_json(src), src)
+        (root / EVALUATION).parent.mkdir(parents=True, exist_ok=True)
+        (root / EVALUATION).write_text(src.read_text())
+        print(f"{EVALUATION}: copied from {src}")
+    if benchmarks_dir:
+        if not benchmarks_dir.is_dir():
+            raise ValueError(f"--benchmarks {benchmarks_dir}: no such folder")
+        (root / BENCHMARKS).parent.mkdir(parents=True, exist_ok=True)
+        collected = collect_benchmarks(benchmarks_dir)
+        (root / BENCHMARKS).write_text(json.dumps(collected, indent=1, ensure_ascii=False) + "\n")
+        print(f"{BENCHMARKS}: collected from {benchmarks_dir}")
+    rows = (check_rows(_read_json(root / EVALUATION), root / EVALUATION)
+            if (root / EVALUATION).exists() else None)
+    bench = _read_json(root / BENCHMARKS) if (root / BENCHMARKS).exists() else None
+    blocks = renderers(rows, bench)
+    stale = 0
+    for page in pages(root):
+        name = page.relative_to(root).as_posix()
+        text = page.read_text()
+        new, changed = render_page(text, blocks, name)
+        if not changed:
+            continue
+        if check:
+            print(f"{name}: generated block {', '.join(changed)} differs from docs/results/ "
+                  f"(run truck-bench docs)")
+            stale += 1
+        else:
+            page.write_text(new)
+            print(f"{name}: regenerated {', '.join(changed)}")
+    return 1 if stale else 0

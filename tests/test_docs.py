@@ -1,0 +1,93 @@
+"""The documentation: generated tables equal what docs/results/ gives, the README stays a
+short user's page, every relative link resolves, and no tracked file tells the history of
+the work instead of what is."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from bench.cli import main
+from bench.docs import BLOCK, pages
+
+ROOT = Path(__file__).parent.parent
+LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+HISTORY = re.compile(r"\bissues?\s+#?\d+|[(]issue\b|\b(this|last)\s+session\b", re.I)
+
+
+def _copy_docs(tmp_path: Path) -> Path:
+    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
+    return tmp_path
+
+
+def test_committed_docs_are_what_the_generator_gives(capsys):
+    assert main(["docs", "--check", "--root", str(ROOT)]) == 0, capsys.readouterr().out
+
+
+def test_a_number_edited_by_hand_in_a_generated_block_is_stale(tmp_path, capsys):
+    root = _copy_docs(tmp_path)
+    page = root / "docs" / "evaluation.md"
+    text = page.read_text()
+    m = next(m for m in BLOCK.finditer(text) if re.search(r"\d", m.group(3)))
+    body = re.sub(r"\d", lambda d: str((int(d.group(0)) + 1) % 10), m.group(3), count=1)
+    page.write_text(text[:m.start(3)] + body + text[m.end(3):])
+    capsys.readouterr()
+    assert main(["docs", "--check", "--root", str(root)]) == 1
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and out[0].startswith("docs/evaluation.md:")
+    assert page.read_text() != text                  # --check wrote nothing back
+    assert main(["docs", "--root", str(root)]) == 0  # regenerating repairs it
+    assert page.read_text() == text
+
+
+def test_the_expected_generated_blocks_exist():
+    names = {p.relative_to(ROOT).as_posix(): [m.group(2) for m in BLOCK.finditer(p.read_text())]
+             for p in pages(ROOT)}
+    assert "headline" in names["README.md"]
+    assert {"evaluation-system1", "evaluation-system2", "evaluation-system3"} <= set(
+        names["docs/evaluation.md"])
+    assert {"benchmarks", "complexity"} <= set(names["docs/benchmarks.md"])
+    for n in (1, 2, 3):
+        assert f"evaluation-system{n}" in names[f"docs/system{n}.md"]
+
+
+def test_readme_is_short_and_its_quick_start_is_make_demo_and_make_test():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    section = text.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    block = re.search(r"\n\n((?:    \S.*\n)+)", section).group(1)
+    assert [ln.strip() for ln in block.splitlines()] == ["make demo", "make test"]
+
+
+@pytest.mark.parametrize("page", pages(ROOT), ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_every_relative_link_points_to_an_existing_file(page):
+    for target in LINK.findall(page.read_text()):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):
+            continue
+        path = (page.parent / target.split("#", 1)[0]).resolve()
+        assert path.exists(), f"{page.name}: link {target} has no file"
+
+
+def _tracked_text_files() -> list[Path]:
+    out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True)
+    files = {ROOT / name for name in out.stdout.decode().split("\0") if name}
+    files |= set(pages(ROOT))                        # the docs, tracked or about to be
+    return sorted(p for p in files if p.is_file() and b"\0" not in p.read_bytes()[:8192])
+
+
+def test_no_file_speaks_of_issue_numbers_or_sessions():
+    found = []
+    for path in _tracked_text_files():
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        for i, line in enumerate(text.splitlines(), 1):
+            if HISTORY.search(line):
+                found.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()}")
+    assert not found, "\n".join(found)
