@@ -1,5 +1,5 @@
 """Diagnosis systems 2 and 3 through the real frame path (short runs; the whole-cycle
-figures come from ecu-diag evaluate, README)."""
+figures come from ecu-diag evaluate, docs/evaluation.md)."""
 
 from __future__ import annotations
 
