@@ -6,13 +6,10 @@ from __future__ import annotations
 import statistics
 import time
 
+from bench.loop import decoded_ticks
 from ecu_diag.calibration import load_calibration
-from ecu_diag.com import Com
 from ecu_diag.systems import create
-from plant_sim.publisher import Publisher
 from plant_sim.scenario import build
-from plant_sim.simulator import Simulator
-from truckbus.dbc import load_database
 
 
 def _count_scalars(x) -> int:
@@ -23,22 +20,9 @@ def _count_scalars(x) -> int:
     return 1
 
 
-def ticks(seconds: float = 300.0, seed: int = 1):
-    db = load_database()
-    sim = Simulator(build("complexity", {"cycle": "ftp75", "seed": seed, "duration_s": seconds}))
-    pub = Publisher(db, sim.names, sim.sensors.names)
-    com = Com(db, 3)
-    out = []
-    while not sim.done:
-        k = sim.k
-        row = sim.step()
-        for f in pub.frames(k, row[0], row):
-            out += com.receive(f)
-    return db, com, out
-
-
 def measure(systems=(1, 2, 3), seconds: float = 300.0) -> list[dict]:
-    db, com, stream = ticks(seconds)
+    com, stream = decoded_ticks(build("complexity", {"cycle": "ftp75", "seed": 1,
+                                                      "duration_s": seconds}))
     cal = load_calibration()
     signal_message = {s.name: m.name for m in com.messages for s in m.signals}
     rows = []

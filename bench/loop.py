@@ -10,6 +10,7 @@ import can
 import numpy as np
 
 from ecu_diag.calibration import load_calibration
+from ecu_diag.com import Com
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import Scenario
@@ -34,6 +35,25 @@ class Trace:
     dt: float
     dtcs: list[dict]
     health: dict
+
+
+def decoded_ticks(scenario: Scenario, on_row=None):
+    """The plant's frames of a whole run, encoded and checked and decoded as the ECU's
+    Com does, without a bus: (com, ticks). The ECU never feeds back into the plant, so
+    one run serves any number of diagnosers. ``on_row(row)`` sees each plant tick."""
+    db = load_database()
+    sim = Simulator(scenario)
+    pub = Publisher(db, sim.names, sim.sensors.names)
+    com = Com(db, load_calibration()["com"]["timeout_ticks"])
+    out = []
+    while not sim.done:
+        k = sim.k
+        row = sim.step()
+        if on_row is not None:
+            on_row(sim.names, row)
+        for f in pub.frames(k, row[0], row):
+            out += com.receive(f)
+    return com, out + com.flush()
 
 
 def run_loop(scenario: Scenario, system: int, calibration: dict | None = None) -> Trace:

@@ -45,14 +45,11 @@ import copy
 import numpy as np
 import pytest
 
+from bench.loop import decoded_ticks
 from ecu_diag.calibration import load_calibration
-from ecu_diag.com import Com
 from ecu_diag.systems import create
-from plant_sim.publisher import Publisher
 from plant_sim.scenario import build
 from plant_sim.sensors import load_sensor_specs
-from plant_sim.simulator import Simulator
-from truckbus.dbc import load_database
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
@@ -88,20 +85,13 @@ def tolerance(system: int, test: str, u: float, soc_err: float) -> float:
 def drive():
     """One noise-free FTP75 through the frame path: decoded ticks, and the largest
     |SoC_est - SoC| of the plant."""
-    db = load_database()
     zero = {s: {"additive_power": 0.0, "proportional_power": 0.0} for s in load_sensor_specs()[1]}
-    sim = Simulator(build("noise-free", {"cycle": "ftp75", "seed": 1, "noise": zero}))
-    pub, com = Publisher(db, sim.names, sim.sensors.names), Com(db, CAL["com"]["timeout_ticks"])
-    i_soc, i_est = sim.names.index("SoC"), sim.names.index("SoC_est")
-    ticks, soc_err = [], 0.0
-    while not sim.done:
-        k = sim.k
-        row = sim.step()
-        soc_err = max(soc_err, abs(row[i_est] - row[i_soc]))
-        for f in pub.frames(k, row[0], row):
-            ticks += com.receive(f)
-    ticks += com.flush()
-    return com, ticks, soc_err
+    soc_err = [0.0]
+
+    def soc(names, row):
+        soc_err[0] = max(soc_err[0], abs(row[names.index("SoC_est")] - row[names.index("SoC")]))
+    com, ticks = decoded_ticks(build("noise-free", {"cycle": "ftp75", "seed": 1, "noise": zero}), soc)
+    return com, ticks, soc_err[0]
 
 
 def _run(com, ticks, system: int, cal: dict):

@@ -6,15 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.loop import run_loop
+from bench.loop import decoded_ticks, run_loop
 from bench.scenarios import SYSTEM_NOISE
 from ecu_diag.calibration import load_calibration
-from ecu_diag.com import Com
 from ecu_diag.systems import create
-from plant_sim.publisher import Publisher
 from plant_sim.scenario import build
-from plant_sim.simulator import Simulator
-from truckbus.dbc import load_database
 
 
 def _trace(system, fault=None, magnitude=None, duration=80.0, seed=2):
@@ -24,25 +20,11 @@ def _trace(system, fault=None, magnitude=None, duration=80.0, seed=2):
     return run_loop(build("test", raw), system)
 
 
-def _ticks(duration: float, system: int, seed: int = 2):
-    """Decoded ticks of a short FTP75 run with the system's noise, as the ECU gets them."""
-    db = load_database()
-    sim = Simulator(build("test", {"cycle": "ftp75", "seed": seed, "duration_s": duration,
-                                   "noise": SYSTEM_NOISE[system]}))
-    pub, com = Publisher(db, sim.names, sim.sensors.names), Com(db, 3)
-    ticks = []
-    while not sim.done:
-        k = sim.k
-        row = sim.step()
-        for f in pub.frames(k, row[0], row):
-            ticks += com.receive(f)
-    return com, ticks + com.flush()
-
-
 @pytest.mark.parametrize("system", [2, 3])
 def test_dynamic_tests_wait_3_s_after_engagement_and_10_s_more_for_the_cusum(system):
     cal = load_calibration()
-    com, ticks = _ticks(120.0, system)
+    com, ticks = decoded_ticks(build("test", {"cycle": "ftp75", "seed": 2, "duration_s": 120.0,
+                                              "noise": SYSTEM_NOISE[system]}))
     d = create(system, cal, {s.name: m.name for m in com.messages for s in m.signals},
                cal["com"]["tick_period"])
     state, k3 = d.init_state(), d.test_names.index("T3")
