@@ -45,15 +45,28 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
     cal.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
 
     ev = add("evaluate", ECU_DIAG_COMMANDS["evaluate"])
-    ev.add_argument("--systems", type=int, nargs="+", choices=(1, 2, 3), required=True)
-    ev.add_argument("--scenarios", type=Path, nargs="+", required=True,
-                    help="scenario files, or folders of them")
-    ev.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default 1..10)")
-    ev.add_argument("--report", type=Path, required=True, metavar="DIR")
-    ev.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+    what = ev.add_mutually_exclusive_group(required=True)
+    what.add_argument("--plan", type=Path, metavar="FILE",
+                      help="evaluation plan: [[study]] tables (plans/*.toml; docs/evaluation.md)")
+    what.add_argument("--scenarios", type=Path, nargs="+",
+                      help="scenario files, or folders of them (with --systems, --seeds)")
+    ev.add_argument("--systems", type=int, nargs="+", choices=(1, 2, 3),
+                    help="systems to run the --scenarios for")
+    ev.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds of --scenarios "
+                    "(default 1..10)")
+    ev.add_argument("--report", type=Path, required=True, metavar="DIR",
+                    help="report folder; its rows/ are kept, so a run resumes where it stopped")
+    ev.add_argument("--restart", action="store_true",
+                    help="discard the rows already in --report and run everything again")
+    ev.add_argument("--workers", type=int, default=2, help="parallel runs here (default 2)")
+    ev.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                    help="run the jobs on this running Dask scheduler instead")
     ev.add_argument("--vehicle", nargs="+", default=[], metavar="SECTION.NAME=VALUE",
-                    help="truck parameter overrides for every run, e.g. controller.em_share=1.0")
+                    help="truck parameter overrides for every run of --scenarios, "
+                         "e.g. controller.em_share=1.0")
     ev.add_argument("--calibration", type=Path, help="ECU calibration to evaluate (default: shipped)")
+    rp = add("report", "write report.md of an evaluation folder again from its report.json")
+    rp.add_argument("dir", type=Path, metavar="DIR")
 
     st = add("structure", ECU_DIAG_COMMANDS["structure"])
     _system(st)
@@ -114,17 +127,53 @@ def _vehicle_overrides(items: list[str]) -> dict:
 
 
 def _evaluate(args) -> int:
-    from bench.evaluate import EVALUATION_SEEDS, evaluate
+    import shutil as sh
+    from bench.evaluate import evaluate
+    from bench.plan import EVALUATION_SEEDS, load_plan, simple_study
     from plant_sim.progress import ProgressBar
-    for p in args.scenarios:
-        if not p.exists():
-            raise ValueError(f"--scenarios: {p}: no such file or folder")
-    seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
-    rows = evaluate(args.systems, args.scenarios, seeds, args.report,
-                    ProgressBar("evaluation runs"), args.workers,
-                    _vehicle_overrides(args.vehicle), args.calibration)
+    if args.plan:
+        if args.systems or args.seeds or args.vehicle:
+            raise ValueError("--plan: the plan gives systems, seeds and vehicles; "
+                             "--systems, --seeds and --vehicle go with --scenarios")
+        studies = load_plan(args.plan)
+    else:
+        if not args.systems:
+            raise ValueError("--scenarios: give the --systems to run them for")
+        for p in args.scenarios:
+            if not p.exists():
+                raise ValueError(f"--scenarios: {p}: no such file or folder")
+        seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
+        studies = [simple_study(args.systems, args.scenarios, seeds,
+                                _vehicle_overrides(args.vehicle))]
+    if args.restart and (args.report / "rows").is_dir():
+        sh.rmtree(args.report / "rows")
+    rows, failures = evaluate(studies, args.report, ProgressBar("evaluation runs"), args.workers,
+                              args.calibration, args.scheduler)
     fa = sum(r["false_alarm"] for r in rows)
-    print(f"{len(rows)} runs, {fa} with a false alarm; report in {args.report}/report.md")
+    wrong = sum(bool(r["wrong_dtcs"]) for r in rows)
+    print(f"{len(rows)} runs, {fa} with a false alarm, {wrong} with a wrong DTC, "
+          f"{len(failures)} failed; report in {args.report}/report.md")
+    if failures:
+        print(f"{len(failures)} runs failed (listed in report.md); run again to retry them",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _report(args) -> int:
+    from bench.evaluate import calibration_seeds
+    from bench.report import write_report
+    path = args.dir / "report.json"
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file (run truck-bench evaluate --report {args.dir})")
+    try:
+        rows = json.loads(path.read_text())
+        failures_path = args.dir / "failures.json"
+        failures = json.loads(failures_path.read_text()) if failures_path.is_file() else []
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not a report: {exc}") from None
+    write_report(rows, failures, args.dir, calibration_seeds(None))
+    print(f"written {args.dir}/report.md")
     return 0
 
 
@@ -168,8 +217,8 @@ def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:
         return loop_main(argv[1:])
     only = set(ECU_DIAG_COMMANDS) if prog == "ecu-diag" else None
     args = build_parser(prog, only).parse_args(argv)
-    commands = {"calibrate": _calibrate, "evaluate": _evaluate, "structure": _structure,
-                "complexity": _complexity, "docs": _docs}
+    commands = {"calibrate": _calibrate, "evaluate": _evaluate, "report": _report,
+                "structure": _structure, "complexity": _complexity, "docs": _docs}
     try:
         return commands[args.command](args)
     except (CalibrationError, OSError, ValueError) as exc:   # ScenarioError, StructureError are ones

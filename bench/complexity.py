@@ -21,7 +21,7 @@ def _count_scalars(x) -> int:
 
 
 def measure(systems=(1, 2, 3), seconds: float = 300.0) -> list[dict]:
-    com, stream = decoded_ticks(build("complexity", {"cycle": "ftp75", "seed": 1,
+    com, stream, _ = decoded_ticks(build("complexity", {"cycle": "ftp75", "seed": 1,
                                                       "duration_s": seconds}))
     cal = load_calibration()
     signal_message = {s.name: m.name for m in com.messages for s in m.signals}

@@ -1,28 +1,22 @@
-"""Evaluate diagnosis systems on the paper's scenarios (spec 4.5): every (system,
-scenario, seed) as a closed loop through the real frame path, in parallel, then
-report.json, report.md and figures like the spec's Figures 4.7-4.9."""
+"""Evaluate the diagnosis systems (spec 4.5): the jobs of an evaluation plan through the
+real frame path, on this machine or a Dask cluster, then report.json, report.md
+(bench.report) and figures like the spec's Figures 4.7-4.9. Each run gives one row."""
 
 from __future__ import annotations
 
+import hashlib
 import json
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ecu_diag.calibration import load_calibration
 from ecu_diag.isolation import names
-from bench.loop import Trace, run_loop
-from bench.scenarios import SYSTEM_NOISE
+from bench.loop import Trace
+from bench.plan import PlanError, check_jobs, expand
+from bench.runner import execute
 from bench.stats import upper_bound
-from plant_sim.scenario import Scenario, load_scenario
-
-EVALUATION_SEEDS = tuple(range(1, 11))
-SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
-                 2: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
-                 3: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_batt_sens_a",
-                     "f_U_batt_sens_b", "f_w_gb_sens"]}
+from plant_sim.scenario import Scenario
 
 # What the spec reports (4.5): detection / isolation after the fault at 400 s
 SPEC = {
@@ -40,43 +34,6 @@ SPEC = {
         "f_U_batt_sens_a": "detected fast, isolated after > 100 s",
         "f_U_batt_sens_b": "isolated in a few s", "f_w_gb_sens": "detected in < 100 s"},
 }
-
-
-def scenario_files(paths) -> list[Path]:
-    """Scenario files from folders (every *.toml in them) and files."""
-    out = []
-    for p in map(Path, paths):
-        out += sorted(p.glob("*.toml")) if p.is_dir() else [p]
-    return out
-
-
-def jobs(systems, scenarios, seeds) -> list[tuple[int, Path, int]]:
-    out = []
-    for system in systems:
-        for path in scenario_files(scenarios):
-            sc = load_scenario(path)
-            fault = sc.faults[0].name if sc.faults else None
-            if fault is None or fault in SYSTEM_FAULTS[system]:
-                out += [(system, path, seed) for seed in seeds]
-    return out
-
-
-def _scenario(path: Path, system: int, seed: int, vehicle: dict | None = None) -> Scenario:
-    sc = load_scenario(path)
-    noise = {**SYSTEM_NOISE[system], **sc.noise}
-    merged = {k: dict(v) for k, v in sc.vehicle.items()}
-    for section, entries in (vehicle or {}).items():
-        merged.setdefault(section, {}).update(entries)
-    sc = replace(sc, seed=seed, noise=noise, vehicle=merged)
-    sc.parameters()                  # refuse a bad override before running
-    return sc
-
-
-def run_job(job) -> dict:
-    system, path, seed, vehicle, calibration = job
-    sc = _scenario(path, system, seed, vehicle)
-    tr = run_loop(sc, system, load_calibration(calibration))
-    return {"row": summarize(tr, sc, system), "trace": tr}
 
 
 def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
@@ -99,41 +56,52 @@ def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
         false_alarm = bool(alarm.any())
     confirmed = [{"dtc": d["name"], "time_s": e["time_s"]} for d in tr.dtcs
                  for e in d["events"] if e["event"] == "confirmed"]
+    # a DTC that names a fault other than the one injected sends a mechanic to a good part
+    wrong = [c for c in confirmed if c["dtc"] in tr.faults and (not fault or c["dtc"] != fault.name)]
     return {"system": system, "scenario": sc.name, "fault": fault.name if fault else None,
-            "seed": sc.seed, "fault_time_s": t_f, "detection_time_s": detection,
+            "seed": sc.seed, "fault_time_s": t_f, "fault_magnitude": fault.magnitude if fault else None, "detection_time_s": detection,
             "isolation_time_s": isolation, "first_isolation_time_s": first_isolation,
             "final_candidates": names(int(tr.candidates[-1]), tr.faults),
             "false_alarm": false_alarm,
             "activation": {n: round(float(tr.valid[:, k].mean()), 4)
                            for k, n in enumerate(tr.test_names)},
-            "confirmed_dtcs": confirmed}
+            "confirmed_dtcs": confirmed, "wrong_dtcs": wrong}
 
 
-def evaluate(systems, scenarios, seeds, report_dir: Path, progress=None,
-             workers: int = 2, vehicle: dict | None = None,
-             calibration: Path | None = None) -> list[dict]:
-    """``vehicle``: parameter overrides for every run, {section: {name: value}};
-    ``calibration``: the ECU's calibration file (default: the shipped one)."""
-    load_calibration(calibration)                 # a bad file fails here, before any run
-    report_dir.mkdir(parents=True, exist_ok=True)
-    todo = [(*job, vehicle, calibration) for job in jobs(systems, scenarios, seeds)]
-    rows, figures = [], {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for i, res in enumerate(pool.map(run_job, todo)):
-            row = res["row"]
-            rows.append(row)
-            key = (row["system"], row["scenario"])
-            if key not in figures:                    # one figure per scenario: first seed
-                figures[key] = res["trace"]
-            if progress:
-                progress(i + 1, len(todo))
-    (report_dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
+def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
+             calibration: Path | None = None, scheduler: str | None = None) -> tuple[list, list]:
+    """Run the studies' jobs (resuming from ``report_dir/rows``) and write report.json,
+    report.md and the figures. Returns (rows, failures)."""
     from bench.figures import plot_trace
-    for (system, scenario), tr in figures.items():
-        plot_trace(tr, report_dir / f"system{system}_{scenario}.png",
-                   f"System {system}, {scenario}")
-    (report_dir / "report.md").write_text(markdown(rows, sorted(figures)))
-    return rows
+    from bench.report import write_report
+    cal = load_calibration(calibration)           # a bad file fails here, before any run
+    digest = hashlib.sha1(json.dumps(cal, sort_keys=True, default=str).encode()).hexdigest()
+    jobs = [j for st in studies for j in expand(st, digest)]
+    check_jobs(jobs)                              # a bad scenario fails before any run
+    reserved = set(calibration_seeds(calibration)) & {j.scenario["seed"] for j in jobs}
+    if reserved:
+        raise PlanError(f"seeds {sorted(reserved)} are the calibration's; evaluate on others")
+    report_dir.mkdir(parents=True, exist_ok=True)
+
+    def figures(job, traces):
+        for system, tr in traces.items():
+            plot_trace(tr, report_dir / f"{job.study}_system{system}_{job.scenario['name']}.png",
+                       f"System {system}, {job.scenario['name']} (seed {job.scenario['seed']})")
+
+    rows, failures = execute(jobs, report_dir, cal, workers, scheduler, bar, figures)
+    (report_dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (report_dir / "failures.json").write_text(json.dumps(failures, indent=1) + "\n")
+    write_report(rows, failures, report_dir, calibration_seeds(calibration))
+    return rows, failures
+
+
+def calibration_seeds(path: Path | None) -> list[int]:
+    """The seeds the calibration's thresholds came from, as ``calibrate`` wrote them into
+    the sources of its nu values."""
+    import re
+    from ecu_diag.calibration import DEFAULT
+    text = Path(str(path or DEFAULT)).read_text()
+    return sorted({int(x) for m in re.findall(r"seeds ([0-9, ]+)\)", text) for x in m.split(",")})
 
 
 def _median(xs):
@@ -196,20 +164,3 @@ def activation(rows: list[dict], system: int) -> str:
                 act.setdefault(k, []).append(v)
     return ("Activation (fraction of ticks each test is valid, mean over runs): "
             + ", ".join(f"{k} {np.mean(v):.2f}" for k, v in act.items()))
-
-
-def markdown(rows: list[dict], figures) -> str:
-    out = ["# Evaluation of the diagnosis systems", "",
-           "Each row: all seeds of one scenario. Delays are from the fault at 400 s. 'First "
-           "isolated': the candidate set is exactly the true fault for the first time; 'isolated "
-           "to the end': it is so from then to the end of the cycle. Confirmed DTCs: every DTC "
-           "the ECU confirmed in any seed's run. False alarm: runs with one, and the one-sided "
-           "95 % Clopper-Pearson upper bound of the false-alarm rate.", ""]
-    for system in sorted({r["system"] for r in rows}):
-        out += [f"## System {system}", ""] + system_table(rows, system)
-        out += ["", activation(rows, system), ""]
-        for s, scen in figures:
-            if s == system:
-                out.append(f"![System {system}, {scen}](system{system}_{scen}.png)")
-        out.append("")
-    return "\n".join(out) + "\n"

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -37,6 +38,50 @@ def plot_trace(tr, path: Path, title: str) -> None:
     ax[3].set_xlabel("time [s]")
     for a in ax:
         a.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_delay_cdfs(by_fault: dict[str, tuple[list[float], list[float], int]], path: Path,
+                    title: str) -> None:
+    """Empirical CDFs of detection and isolation delay per fault; a CDF ends below 1 by
+    the share of runs that never got there."""
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    for fault, (det, iso, n) in by_fault.items():
+        for a, d in zip(ax, (det, iso)):
+            if d:
+                a.step([0.0, *d], [0.0, *(np.arange(1, len(d) + 1) / n)], where="post",
+                       label=f"{fault} ({len(d)}/{n})")
+    for a, what in zip(ax, ("detection", "isolation")):
+        a.set_xscale("symlog", linthresh=1.0)
+        a.set_xlabel(f"{what} delay after the fault [s]")
+        a.grid(True, lw=0.3)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(loc="lower right", fontsize=8)
+    ax[0].set_ylabel("share of runs")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_detectability(curves: dict, path: Path) -> None:
+    """Share of runs isolated over fault size, one panel per system."""
+    systems = sorted({s for _, s, _ in curves})
+    fig, ax = plt.subplots(1, len(systems), figsize=(5 * len(systems), 4), squeeze=False)
+    for (study, system, fault), pts in curves.items():
+        a = ax[0][systems.index(system)]
+        size = [p[0] for p in pts]
+        a.plot(size, [p[2] for p in pts], marker="o", label=f"{fault}")
+        a.set_title(f"System {system}")
+    for a in ax[0]:
+        a.axhline(0.9, color="k", lw=0.8, ls="--")
+        a.set_xlabel("fault size (|1 - factor| or |offset| [V, rad/s])")
+        a.set_ylabel("share isolated")
+        a.set_xscale("log")
+        a.grid(True, lw=0.3)
+        a.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -1,5 +1,8 @@
-"""One closed-loop run through the real frame path: plant, encode, virtual bus,
-decode, ECU. Returns the ECU's per-tick outputs as arrays."""
+"""Runs through the real frame path: the plant's frames encoded, CRC-protected, checked
+and decoded, then the ECU. ``run_loop`` sends them over a python-can virtual bus one by
+one; ``run_shared`` packs a whole run's frames at once and hands the ticks to every
+system that shares the run. Both return the ECU's per-tick outputs as arrays, the same
+for the same run (tests/test_fast_path.py)."""
 
 from __future__ import annotations
 
@@ -10,11 +13,13 @@ import can
 import numpy as np
 
 from ecu_diag.calibration import load_calibration
-from ecu_diag.com import Com
+from ecu_diag.com import Com, Tick
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import Scenario
-from plant_sim.simulator import Simulator
+from plant_sim.simulator import RunResult, Simulator
+from truckbus.batch import BatchCodec
+from truckbus.codec import Checked
 from truckbus.dbc import load_database
 
 _channels = itertools.count()
@@ -37,23 +42,66 @@ class Trace:
     health: dict
 
 
-def decoded_ticks(scenario: Scenario, on_row=None):
-    """The plant's frames of a whole run, encoded and checked and decoded as the ECU's
-    Com does, without a bus: (com, ticks). The ECU never feeds back into the plant, so
-    one run serves any number of diagnosers. ``on_row(row)`` sees each plant tick."""
+def decoded_ticks(scenario: Scenario, timeout_ticks: int | None = None) -> tuple[Com, list[Tick], RunResult]:
+    """The plant's frames of a whole run, encoded, checked and decoded as the ECU's Com
+    does, without a bus: (com, ticks, the plant's run). The frames of the run are packed
+    and unpacked at once (truckbus.batch, bit for bit cantools' frames and values); Com
+    takes them one by one, in the order the plant sends them."""
     db = load_database()
     sim = Simulator(scenario)
-    pub = Publisher(db, sim.names, sim.sensors.names)
-    com = Com(db, load_calibration()["com"]["timeout_ticks"])
-    out = []
-    while not sim.done:
-        k = sim.k
-        row = sim.step()
-        if on_row is not None:
-            on_row(sim.names, row)
-        for f in pub.frames(k, row[0], row):
-            out += com.receive(f)
-    return com, out + com.flush()
+    run = sim.run()
+    pub = Publisher(db, run.names, sim.sensors.names)
+    com = Com(db, timeout_ticks or load_calibration()["com"]["timeout_ticks"])
+    decoded = []
+    for m, data in pub.frame_arrays(run.data):
+        values, crc_ok, in_range = BatchCodec(m).decode(data)
+        rows = [dict(zip(values, v)) for v in zip(*values.values())]
+        decoded.append([(m, v, c, ok) for v, c, ok in zip(rows, crc_ok.tolist(), in_range.tolist())])
+    ticks = []
+    for frames in zip(*decoded):               # tick by tick, in the plant's message order
+        for m, values, crc_ok, in_range in frames:
+            ticks += com.accept(com.checker.check_decoded(m, values, in_range) if crc_ok
+                                else Checked(m, None, "bad_crc"))
+    return com, ticks + com.flush(), run
+
+
+def run_shared(scenario: Scenario, systems, calibration: dict | None = None) -> dict[int, Trace]:
+    """Every system in ``systems`` on one plant run of ``scenario``: the ECU never feeds
+    back into the plant, so the systems that share its noise share its frames. Each
+    system's Ecu takes the decoded ticks as it takes them from its own Com (its
+    ``diagnose``; the frames it would send change nothing it computes)."""
+    db = load_database()
+    cal = calibration or load_calibration()
+    com, ticks, _ = decoded_ticks(scenario, cal["com"]["timeout_ticks"])
+    out = {}
+    for system in systems:
+        ecu = Ecu(db, cal, system, com=com)
+        rec = _Recorder(ecu)
+        for t in ticks:
+            ecu.diagnose(t)
+        out[system] = rec.trace(ecu)
+    return out
+
+
+class _Recorder:
+    """Each tick's outputs of an Ecu, kept as plain lists until the run ends."""
+
+    def __init__(self, ecu: Ecu):
+        self.rows = []
+        ecu.tick_listeners.append(self.take)
+
+    def take(self, tick: int, o) -> None:
+        self.rows.append((tick, [(x["r"], x["T"], x["valid"], x["alarm"]) for x in o.tests],
+                          o.candidates, o.gear))
+
+    def trace(self, ecu: Ecu) -> Trace:
+        d = ecu.diagnoser
+        tests = np.array([t for _, t, _, _ in self.rows], dtype=float).reshape(-1, d.n_tests, 4)
+        return Trace(np.array([r[0] for r in self.rows]), tests[:, :, 0], tests[:, :, 1],
+                     tests[:, :, 2].astype(bool), tests[:, :, 3].astype(bool),
+                     np.array([r[2] for r in self.rows]), np.array([r[3] for r in self.rows]),
+                     d.test_names, d.faults, d.J, ecu.dt,
+                     ecu.dem.summary(ecu.dt), ecu.report()["health"])
 
 
 def run_loop(scenario: Scenario, system: int, calibration: dict | None = None) -> Trace:
@@ -62,8 +110,7 @@ def run_loop(scenario: Scenario, system: int, calibration: dict | None = None) -
     sim = Simulator(scenario)
     pub = Publisher(db, sim.names, sim.sensors.names)
     ecu = Ecu(db, cal, system)
-    rows = []
-    ecu.tick_listeners.append(lambda tick, out: rows.append((tick, out)))
+    rec = _Recorder(ecu)
     channel = f"evaluation-{next(_channels)}"
     with can.Bus(interface="virtual", channel=channel) as plant_bus, \
          can.Bus(interface="virtual", channel=channel) as ecu_bus:
@@ -76,11 +123,4 @@ def run_loop(scenario: Scenario, system: int, calibration: dict | None = None) -
                 for out in ecu.on_frame(msg):
                     ecu_bus.send(out)
         ecu.finish()
-    d = ecu.diagnoser
-    n = d.n_tests
-    tick = np.array([t for t, _ in rows])
-    get = lambda key: np.array([[o.tests[k][key] for k in range(n)] for _, o in rows])  # noqa: E731
-    return Trace(tick, get("r"), get("T"), get("valid").astype(bool), get("alarm").astype(bool),
-                 np.array([o.candidates for _, o in rows]), np.array([o.gear for _, o in rows]),
-                 d.test_names, d.faults, d.J, ecu.dt,
-                 ecu.dem.summary(ecu.dt), ecu.report()["health"])
+    return rec.trace(ecu)

@@ -16,8 +16,9 @@ from truckbus.dbc import DbcError, load_database
 OFF_BOARD = {
     "calibrate": "derive each test's CUSUM offset and threshold from fault-free runs on the "
                  "calibration seeds (off-board tool)",
-    "evaluate": "run scenarios through plant, bus and ECU for each system and seed, in "
-                "parallel, and write report.json, report.md, figures (off-board tool)",
+    "evaluate": "run an evaluation plan, or scenarios, through plant, frame path and ECU for "
+                "each system and seed, here or on a Dask cluster, resuming from the rows "
+                "already done; write report.json, report.md, figures (off-board tool)",
     "structure": "structural analysis of the truck model with the Fault Diagnosis Toolbox: "
                  "MSOs, isolability, sensor placement (off-board design tool)",
 }

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from truckbus.codec import REFUSALS, Checker
+from truckbus.codec import REFUSALS, Checked, Checker
 from truckbus.dbc import PLANT, messages_from
 
 TICK_MOD = 1 << 20
@@ -55,7 +55,10 @@ class Com:
         """Take one frame; return the ticks it completes (none, one, or two)."""
         if frame.arbitration_id in self.other_ids and frame.is_extended_id:
             return []                                  # ECU or tester traffic
-        checked = self.checker.check(frame)
+        return self.accept(self.checker.check(frame))
+
+    def accept(self, checked: Checked) -> list[Tick]:
+        """Take one checked frame (refused or accepted); return the ticks it completes."""
         if checked.refusal:
             self.refused[checked.refusal] += 1
             return []

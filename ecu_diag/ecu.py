@@ -19,13 +19,15 @@ from truckbus.dbc import ECU, messages_from
 
 
 class Ecu:
-    def __init__(self, db, calibration: dict, system: int, diagnoser=None):
-        com = calibration["com"]
+    def __init__(self, db, calibration: dict, system: int, diagnoser=None, com: Com | None = None):
+        """``com``: a Com that already assembled the ticks, shared by several ECUs that
+        are handed them with ``diagnose`` (bench.loop); by default the ECU has its own."""
+        cc = calibration["com"]
         self.system = system
-        self.dt = com["tick_period"]
-        self.status_every = com["status_every_ticks"]
-        self.health_every = com["health_every_ticks"]
-        self.com = Com(db, com["timeout_ticks"])
+        self.dt = cc["tick_period"]
+        self.status_every = cc["status_every_ticks"]
+        self.health_every = cc["health_every_ticks"]
+        self.com = com or Com(db, cc["timeout_ticks"])
         self.dem = Dem(calibration["dtc"])
         signal_message = {s.name: m.name for m in self.com.messages for s in m.signals}
         self.diagnoser = diagnoser or create_system(system, calibration, signal_message, self.dt)
@@ -67,12 +69,29 @@ class Ecu:
 
     # -- one tick ------------------------------------------------------------------
     def _run_tick(self, t: Tick) -> list[can.Message]:
+        prev = self.outputs
+        changed = self.diagnose(t)
+        out = []
+        if t.tick % self.status_every == 0:
+            out += self._status_frames()
+            out.append(self._candidates_frame())
+        elif prev is not None and prev.candidates != self.outputs.candidates:
+            out.append(self._candidates_frame())
+        if t.tick % self.health_every == 0:
+            out += self._health_frames()
+            out.append(self._dm1())
+        elif changed:
+            out.append(self._dm1())
+        return out
+
+    def diagnose(self, t: Tick) -> bool:
+        """One tick's diagnosis and event memory, without the frames it sends: returns
+        whether a DTC's state changed (DM1 is then sent at once)."""
         if self.first_tick is None:
             self.first_tick = t.tick
         self.last_tick = t.tick
         self._comm_lost_by_watchdog = False
         usable = frozenset(n for n in self.com.names if n not in t.timed_out)
-        prev = self.outputs
         self.outputs = self.diagnoser.step(self.state, t.values, usable)
         for listener in self.tick_listeners:
             listener(t.tick, self.outputs)
@@ -87,18 +106,7 @@ class Ecu:
                 changed |= self.dem.report(fault, True, t.tick)
             elif all(v for v, m in zip(valid, self.diagnoser.masks) if m >> i & 1):
                 changed |= self.dem.report(fault, False, t.tick)   # its tests ran: passed
-        out = []
-        if t.tick % self.status_every == 0:
-            out += self._status_frames()
-            out.append(self._candidates_frame())
-        elif prev is not None and prev.candidates != self.outputs.candidates:
-            out.append(self._candidates_frame())
-        if t.tick % self.health_every == 0:
-            out += self._health_frames()
-            out.append(self._dm1())
-        elif changed:
-            out.append(self._dm1())
-        return out
+        return changed
 
     # -- output frames -------------------------------------------------------------
     def _send(self, name: str, values: dict) -> can.Message:

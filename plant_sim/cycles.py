@@ -130,3 +130,46 @@ def read_csv_cycle(path: Path) -> Cycle:
     if t[0] != 0.0:
         raise CycleError(f"{path}:2: time_s must start at 0, got {t[0]}")
     return Cycle(path.stem, np.array(t), np.array(v), np.array(a), str(path), tuple(lines))
+
+
+def repeated(cycle: Cycle, n: int) -> Cycle:
+    """``cycle`` driven ``n`` times back to back: copy i is shifted by i * duration and the
+    point where two copies join is kept once (the end of one copy, which must agree in
+    speed and slope with the start of the next). ``n == 1`` gives ``cycle`` itself."""
+    if n < 1:
+        raise CycleError(f"cannot repeat a cycle {n} times; expected a whole number >= 1")
+    if n == 1:
+        return cycle
+    for what, x, unit in (("speed", cycle.speed_mps * 3.6, "km/h"),
+                          ("slope", cycle.slope_rad, "rad")):
+        if x[-1] != x[0]:
+            raise CycleError(f"cycle {cycle.name} ends at {what} {x[-1]:g} {unit} but starts at "
+                             f"{x[0]:g} {unit}; only a cycle that ends as it starts can be repeated")
+    tail = slice(1, None)
+    time = np.concatenate([cycle.time_s] + [i * cycle.duration_s + cycle.time_s[tail]
+                                            for i in range(1, n)])
+    speed = np.concatenate([cycle.speed_mps] + [cycle.speed_mps[tail]] * (n - 1))
+    slope = np.concatenate([cycle.slope_rad] + [cycle.slope_rad[tail]] * (n - 1))
+    lines = cycle.lines + cycle.lines[1:] * (n - 1) if cycle.lines else ()
+    return Cycle(f"{cycle.name}x{n}", time, speed, slope, cycle.source, lines)
+
+
+ROAD_STEP_S = 1.0   # time step of the grid a road is sampled on
+
+
+def with_road(cycle: Cycle, distance_m: list[float], grade_percent: list[float]) -> Cycle:
+    """``cycle`` on a road whose grade [%] is linear in distance between the points
+    ``distance_m`` (increasing from 0) and constant after the last. The distance is that of
+    the reference speed integrated over time, so the hill is at the same time in every run.
+    The cycle is resampled on its own times plus one every ROAD_STEP_S, speed linear in
+    time; the road's slope atan(grade / 100) adds to the slope the cycle already has."""
+    t = np.union1d(cycle.time_s, np.arange(0.0, cycle.duration_s, ROAD_STEP_S))
+    v = np.interp(t, cycle.time_s, cycle.speed_mps)
+    d_ref = np.concatenate([[0.0], np.cumsum(np.diff(t) * (v[1:] + v[:-1]) / 2.0)])
+    grade = np.interp(d_ref, np.asarray(distance_m, float), np.asarray(grade_percent, float))
+    slope = np.interp(t, cycle.time_s, cycle.slope_rad) + np.arctan(grade / 100.0)
+    # a point between two of the file's lines belongs to the later one: the first point
+    # above a speed limit is then on the line the unsampled cycle would be refused at
+    lines = (tuple(cycle.lines[i] for i in np.searchsorted(cycle.time_s, t))
+             if cycle.lines else ())
+    return Cycle(cycle.name, t, v, slope, cycle.source, lines)

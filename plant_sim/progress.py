@@ -12,15 +12,17 @@ class ProgressBar:
         self.enabled = stream.isatty()
         self.t0 = time.perf_counter()
 
-    def __call__(self, done: int, total: int) -> None:
+    def __call__(self, done: int, total: int, note: str | None = None) -> None:
+        """``note`` replaces the time left estimated from ``done / total``."""
         if not self.enabled:
             return
         frac = done / total if total else 1.0
         bar = "#" * int(frac * self.width)
         elapsed = time.perf_counter() - self.t0
         eta = elapsed / frac - elapsed if frac > 0 else 0.0
-        self.stream.write(f"\r{self.label} [{bar:<{self.width}}] {frac:5.1%} "
-                          f"{elapsed:5.1f} s, {eta:5.1f} s left ")
+        tail = note or f"{eta:5.1f} s left"
+        self.stream.write(f"\r{self.label} [{bar:<{self.width}}] {done}/{total} "
+                          f"{elapsed:5.1f} s, {tail} ")
         if done >= total:
             self.stream.write("\n")
         self.stream.flush()

@@ -10,7 +10,9 @@ from __future__ import annotations
 import time
 
 import can
+import numpy as np
 
+from truckbus.batch import BatchCodec
 from truckbus.codec import Encoder
 from truckbus.dbc import PLANT, messages_from
 
@@ -34,6 +36,15 @@ class Publisher:
                     raise ValueError(f"DBC signal {m.name}.{s.name} has no simulator signal {col!r}")
                 self._columns[s.name] = names.index(col)
         self.counter = 0
+
+    def frame_arrays(self, data: np.ndarray) -> list[tuple[object, np.ndarray]]:
+        """The frames of a whole run at once, ``data`` being its tick rows from tick 0
+        (Simulator.run): (message, (n_ticks, length) bytes) per message, bit for bit
+        what ``frames`` sends tick by tick (truckbus.batch)."""
+        k = np.arange(len(data))
+        values = {name: data[:, i] for name, i in self._columns.items()}
+        values["tick"] = k % (1 << TICK_BITS)
+        return [(m, BatchCodec(m).encode(values, k & 0x0F)) for m in self.messages]
 
     def frames(self, tick: int, t_s: float, row: tuple[float, ...]) -> list[can.Message]:
         values = {name: row[i] for name, i in self._columns.items()}

@@ -14,14 +14,17 @@ from typing import Any
 
 import numpy as np
 
-from plant_sim.cycles import BUILTIN, Cycle, CycleError, load_cycle
+from plant_sim.cycles import BUILTIN, Cycle, CycleError, load_cycle, repeated, with_road
 from plant_sim.faults import PARAMETER_FAULTS, Fault
 from plant_sim.params import ParameterError, apply_overrides, load_parameter_file, values
 from plant_sim.sensors import load_sensor_specs
 
-TOP_KEYS = {"name", "description", "cycle", "duration_s", "seed", "noise", "faults", "vehicle"}
+TOP_KEYS = {"name", "description", "cycle", "duration_s", "repeat", "road", "seed", "noise",
+            "faults", "vehicle"}
 NOISE_KEYS = {"additive_power", "proportional_power"}
 FAULT_KEYS = {"name", "start_s", "magnitude"}
+ROAD_KEYS = {"distance_m", "grade_percent"}
+MAX_GRADE_PERCENT = 30.0
 
 
 class ScenarioError(ValueError):
@@ -71,6 +74,8 @@ def check_reachable(cycle: Cycle, p: dict[str, dict[str, Any]]) -> None:
     if not len(over):
         return
     i = int(over[0])
+    while cycle.lines and i + 1 < len(cycle.lines) and cycle.lines[i + 1] == cycle.lines[i]:
+        i += 1                            # a resampled point: name its line's own speed
     at = (f"{cycle.source}:{cycle.lines[i]}" if cycle.source and cycle.lines
           else f"cycle {cycle.name} at {cycle.time_s[i]:g} s")
     raise ScenarioError(f"{at}: reference speed {cycle.speed_mps[i] * 3.6:g} km/h is above the "
@@ -96,6 +101,28 @@ def _unknown(where: str, table: dict, allowed: set[str]) -> None:
                             f"{', '.join(sorted(allowed))}")
 
 
+def _road(where: str, raw: Any) -> tuple[list[float], list[float]]:
+    """The [road] table checked: distances increasing from 0, one grade [%] for each."""
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{where}: expected a table with distance_m, grade_percent")
+    _unknown(f"{where}.", raw, ROAD_KEYS)
+    for key in sorted(ROAD_KEYS - set(raw)):
+        raise ScenarioError(f"{where}.{key}: missing")
+    d, g = raw["distance_m"], raw["grade_percent"]
+    if (not isinstance(d, list) or not d
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+                   for x in d)
+            or d[0] != 0 or any(b <= a for a, b in zip(d, d[1:]))):
+        raise ScenarioError(f"{where}.distance_m: expected increasing numbers starting at 0, "
+                            f"got {d!r}")
+    if not isinstance(g, list) or len(g) != len(d):
+        raise ScenarioError(f"{where}.grade_percent: expected a list of {len(d)} numbers "
+                            f"(one per distance_m), got {g!r}")
+    grades = [_number(f"{where}.grade_percent[{i}]", x, -MAX_GRADE_PERCENT, MAX_GRADE_PERCENT)
+              for i, x in enumerate(g)]
+    return [float(x) for x in d], grades
+
+
 def fault_names() -> list[str]:
     _, specs = load_sensor_specs()
     return list(PARAMETER_FAULTS) + [s.fault for s in specs.values()]
@@ -113,6 +140,15 @@ def build(where: str, raw: dict[str, Any], base_dir: Path | None = None,
         cycle = load_cycle(raw["cycle"], base_dir)
     except CycleError as exc:
         raise ScenarioError(f"{where}: cycle: {exc}") from None
+    repeat = raw.get("repeat", 1)
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise ScenarioError(f"{where}: repeat: expected a whole number >= 1, got {repeat!r}")
+    try:
+        cycle = repeated(cycle, repeat)
+    except CycleError as exc:
+        raise ScenarioError(f"{where}: repeat: {exc}") from None
+    if "road" in raw:
+        cycle = with_road(cycle, *_road(f"{where}: road", raw["road"]))
     duration = _number(f"{where}: duration_s", raw.get("duration_s", cycle.duration_s),
                        0.0, cycle.duration_s, lo_open=True)
     seed = raw.get("seed", 0)

@@ -7,7 +7,7 @@ from math import comb
 
 import pytest
 
-from bench.evaluate import markdown
+from bench.evaluate import system_table
 from bench.stats import upper_bound
 
 
@@ -37,5 +37,5 @@ def _fault_free_rows(n: int, alarms: int) -> list[dict]:
 @pytest.mark.parametrize("n, alarms, cell", [(3, 0, "0/3 (≤ 63 %)"), (10, 1, "1/10 (≤ 39 %)"),
                                              (2, 2, "2/2 (≤ 100 %)")])
 def test_report_shows_false_alarms_with_their_upper_bound(n, alarms, cell):
-    text = markdown(_fault_free_rows(n, alarms), [])
+    text = "\n".join(system_table(_fault_free_rows(n, alarms), 1))
     assert f"| fault_free | {cell} |" in text

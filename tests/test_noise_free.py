@@ -86,12 +86,8 @@ def drive():
     """One noise-free FTP75 through the frame path: decoded ticks, and the largest
     |SoC_est - SoC| of the plant."""
     zero = {s: {"additive_power": 0.0, "proportional_power": 0.0} for s in load_sensor_specs()[1]}
-    soc_err = [0.0]
-
-    def soc(names, row):
-        soc_err[0] = max(soc_err[0], abs(row[names.index("SoC_est")] - row[names.index("SoC")]))
-    com, ticks = decoded_ticks(build("noise-free", {"cycle": "ftp75", "seed": 1, "noise": zero}), soc)
-    return com, ticks, soc_err[0]
+    com, ticks, run = decoded_ticks(build("noise-free", {"cycle": "ftp75", "seed": 1, "noise": zero}))
+    return com, ticks, float(np.abs(run["SoC_est"] - run["SoC"]).max())
 
 
 def _run(com, ticks, system: int, cal: dict):

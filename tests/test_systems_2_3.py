@@ -23,7 +23,7 @@ def _trace(system, fault=None, magnitude=None, duration=80.0, seed=2):
 @pytest.mark.parametrize("system", [2, 3])
 def test_dynamic_tests_wait_3_s_after_engagement_and_10_s_more_for_the_cusum(system):
     cal = load_calibration()
-    com, ticks = decoded_ticks(build("test", {"cycle": "ftp75", "seed": 2, "duration_s": 120.0,
+    com, ticks, _ = decoded_ticks(build("test", {"cycle": "ftp75", "seed": 2, "duration_s": 120.0,
                                               "noise": SYSTEM_NOISE[system]}))
     d = create(system, cal, {s.name: m.name for m in com.messages for s in m.signals},
                cal["com"]["tick_period"])

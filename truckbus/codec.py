@@ -82,13 +82,19 @@ class Checker:
         if data[i] != frame_crc(data, i):
             return Checked(m, None, "bad_crc")
         values = m.decode(data, decode_choices=False, scaling=True)
+        in_range = all((s.minimum is None or values[s.name] >= s.minimum)
+                       and (s.maximum is None or values[s.name] <= s.maximum) for s in m.signals)
+        return self.check_decoded(m, values, in_range)
+
+    def check_decoded(self, m, values: dict, in_range: bool) -> Checked:
+        """The checks after decoding, of a frame whose identifier, DLC and CRC passed:
+        its alive counter follows the last one of its message, and its signals are in range
+        (``in_range``, from ``check`` or a batch decode)."""
         counter = int(values["alive_counter"])
         last = self.last_counter.get(m.frame_id)
         self.last_counter[m.frame_id] = counter
         if last is not None and counter != next_counter(last):
             return Checked(m, None, "bad_counter")
-        for s in m.signals:
-            x = values[s.name]
-            if (s.minimum is not None and x < s.minimum) or (s.maximum is not None and x > s.maximum):
-                return Checked(m, None, "out_of_range")
+        if not in_range:
+            return Checked(m, None, "out_of_range")
         return Checked(m, values, None)

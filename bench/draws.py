@@ -1,0 +1,119 @@
+"""Scenarios drawn at random across an operating envelope (bench/data/envelope.toml).
+
+A draw picks the cycle, a road of random grades, the energy-management setting, the
+plant's parameters off the ECU's model, whether there is a fault, which, when and how
+large, and the noise seed, each uniformly within the envelope's ranges. Draw i of a
+study comes from a generator seeded by the study's name and i alone, so it is the same
+in every run of the plan; the row of the report holds the scenario it gave.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from plant_sim.cycles import load_cycle
+from plant_sim.params import load_parameter_file
+
+DEFAULT = Path(__file__).resolve().parent / "data" / "envelope.toml"
+SEED_BASE = 100_000          # draw seeds start here: apart from calibration and evaluation seeds
+
+
+class EnvelopeError(ValueError):
+    """An envelope file is malformed; the message names the file and the key."""
+
+
+@dataclass
+class Envelope:
+    cycles: list[str]
+    grade_percent: float
+    segment_m: tuple[float, float]
+    controller: dict[str, tuple[float, float]]
+    mismatch_percent: dict[str, float]
+    fault_share: float
+    start_fraction: tuple[float, float]
+    faults: dict[str, tuple[float, float]]
+    base_dir: Path
+
+
+def _pair(where: str, x) -> tuple[float, float]:
+    if (not isinstance(x, list) or len(x) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in x)
+            or x[0] > x[1]):
+        raise EnvelopeError(f"{where}: expected [lo, hi] with lo <= hi, got {x!r}")
+    return float(x[0]), float(x[1])
+
+
+def load_envelope(path: Path | None = None) -> Envelope:
+    path = Path(path or DEFAULT)
+    if not path.is_file():
+        raise EnvelopeError(f"{path}: no such envelope file")
+    try:
+        raw = tomllib.loads(path.read_text())
+        faults = dict(raw["faults"])
+        share = float(faults.pop("share"))
+        start = _pair(f"{path}: faults.start_fraction", faults.pop("start_fraction"))
+        cycles = raw["cycles"]
+        for c in cycles:
+            load_cycle(c, path.parent)
+        params = load_parameter_file()
+        for key in raw["mismatch_percent"]:
+            sec, _, name = key.partition(".")
+            if name not in params.get(sec, {}):
+                raise EnvelopeError(f"{path}: mismatch_percent.{key}: not a truck parameter")
+        return Envelope(cycles, float(raw["road"]["grade_percent"]),
+                        _pair(f"{path}: road.segment_m", raw["road"]["segment_m"]),
+                        {k: _pair(f"{path}: controller.{k}", v) for k, v in raw["controller"].items()},
+                        {k: float(v) for k, v in raw["mismatch_percent"].items()},
+                        share, start,
+                        {k: _pair(f"{path}: faults.{k}", v) for k, v in faults.items()},
+                        path.parent.resolve())
+    except EnvelopeError:
+        raise
+    except tomllib.TOMLDecodeError as exc:
+        raise EnvelopeError(f"{path}: not valid TOML: {exc}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise EnvelopeError(f"{path}: missing or malformed entry: {exc}") from None
+
+
+def road(rng: np.random.Generator, env: Envelope, length_m: float) -> dict:
+    """Grades uniform in +-grade_percent, held over stretches of random length."""
+    d, g = [0.0], [0.0]
+    while d[-1] < length_m:
+        d.append(round(d[-1] + float(rng.uniform(*env.segment_m)), 1))
+        g.append(round(float(rng.uniform(-env.grade_percent, env.grade_percent)), 3))
+    return {"distance_m": d, "grade_percent": g}
+
+
+def draw_scenario(env: Envelope, study: str, i: int) -> tuple[dict, dict]:
+    """Draw ``i`` of ``study``: (the scenario table, what was drawn)."""
+    rng = np.random.default_rng([zlib.crc32(json.dumps([study, i]).encode())])
+    cycle_name = env.cycles[int(rng.integers(len(env.cycles)))]
+    cycle = load_cycle(cycle_name, env.base_dir)
+    params = load_parameter_file()
+    vehicle: dict[str, dict[str, float]] = {}
+    for key, (lo, hi) in env.controller.items():
+        vehicle.setdefault("controller", {})[key] = round(float(rng.uniform(lo, hi)), 4)
+    off = {}
+    for key, pct in env.mismatch_percent.items():
+        sec, _, name = key.partition(".")
+        p = round(float(rng.uniform(-pct, pct)), 3)
+        off[key] = p
+        vehicle.setdefault(sec, {})[name] = float(params[sec][name].value) * (1 + p / 100)
+    raw = {"name": f"{study}-{i}", "cycle": cycle_name, "seed": SEED_BASE + i,
+           "road": road(rng, env, cycle.distance_km * 1000.0), "vehicle": vehicle}
+    draw = {"index": i, "cycle": Path(cycle_name).stem, "mismatch_percent": off,
+            **{k: v for k, v in vehicle.get("controller", {}).items()}}
+    if rng.uniform() < env.fault_share:
+        fault = sorted(env.faults)[int(rng.integers(len(env.faults)))]
+        lo, hi = env.start_fraction
+        start = round(float(rng.uniform(lo, hi)) * cycle.duration_s, 2)
+        mag = round(float(rng.uniform(*env.faults[fault])), 4)
+        raw["faults"] = [{"name": fault, "start_s": start, "magnitude": mag}]
+        draw.update(fault=fault, fault_time_s=start, magnitude=mag)
+    return raw, draw

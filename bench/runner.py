@@ -1,0 +1,146 @@
+"""Run an evaluation's jobs on this machine or a Dask cluster, keeping every finished row.
+
+Each job's rows are written to ``rows/<job id>.json`` in the report folder as soon as it
+finishes, atomically (a temporary file, fsynced, then renamed), so an evaluation that is
+interrupted (Ctrl-C, kill, a lost machine) resumes from the rows it has: a job whose file
+is there is not run again. Jobs run in a process pool here, or with ``scheduler`` on a
+running dask.distributed cluster, which runs a job again elsewhere when the worker that
+had it dies. Either way the rows are the same: a job's result depends only on the job.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+
+from bench.plan import Job
+
+
+def run_job(job: Job, calibration: dict) -> dict:
+    """One plant run, every system of the job on it: {"rows": [...], "traces": {...}}."""
+    from bench.evaluate import summarize
+    from bench.loop import run_shared
+    sc = job.build()
+    traces = run_shared(sc, job.systems, calibration)
+    rows = [{"study": job.study, "job": job.id, **summarize(traces[s], sc, s), "draw": job.draw,
+             "scenario_table": job.scenario} for s in job.systems]
+    return {"rows": rows, "traces": traces if job.figure else {}}
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def done_rows(rows_dir: Path, jobs: list[Job]) -> dict[str, list[dict]]:
+    """The rows of the jobs already finished in ``rows_dir`` (by job id)."""
+    out = {}
+    for j in jobs:
+        p = rows_dir / f"{j.id}.json"
+        if p.is_file():
+            try:
+                out[j.id] = json.loads(p.read_text())
+            except json.JSONDecodeError:      # cannot happen with atomic writes; rerun it
+                p.unlink()
+    return out
+
+
+class Progress:
+    """Runs done and failed, and the time left at the pace so far, on one line."""
+
+    def __init__(self, total: int, resumed: int, bar=None):
+        self.total, self.done, self.failed = total, resumed, 0
+        self.resumed = resumed
+        self.t0 = time.perf_counter()
+        self.bar = bar
+
+    def step(self, ok: bool) -> None:
+        if ok:
+            self.done += 1
+        else:
+            self.failed += 1
+        if self.bar:
+            ran = self.done + self.failed - self.resumed
+            elapsed = time.perf_counter() - self.t0
+            left = elapsed / ran * (self.total - self.done - self.failed) if ran else 0.0
+            self.bar(self.done + self.failed, self.total,
+                     f"{self.done} done, {self.failed} failed, {left:.0f} s left")
+
+
+def execute(jobs: list[Job], report_dir: Path, calibration: dict, workers: int = 2,
+            scheduler: str | None = None, bar=None, on_traces=None) -> tuple[list[dict], list[dict]]:
+    """Run the jobs not yet in ``report_dir/rows``; returns (rows of all jobs, failures).
+    ``on_traces(job, traces)`` gets the traces of each job that draws figures."""
+    rows_dir = report_dir / "rows"
+    rows_dir.mkdir(parents=True, exist_ok=True)
+    have = done_rows(rows_dir, jobs)
+    todo = [j for j in jobs if j.id not in have]
+    progress = Progress(len(jobs), len(have), bar)
+    failures = []
+
+    def finished(job: Job, result: dict | None, error: str | None) -> None:
+        if error is not None:
+            failures.append({"job": job.id, "study": job.study, "scenario": job.scenario.get("name"),
+                             "seed": job.scenario.get("seed"), "systems": job.systems, "error": error})
+            progress.step(False)
+            return
+        _write_atomic(rows_dir / f"{job.id}.json", json.dumps(result["rows"], indent=1) + "\n")
+        have[job.id] = result["rows"]
+        if result["traces"] and on_traces:
+            on_traces(job, result["traces"])
+        progress.step(True)
+
+    if todo and scheduler:
+        _on_dask(todo, calibration, scheduler, finished)
+    elif todo:
+        _on_pool(todo, calibration, workers, finished)
+    rows = [r for j in jobs if j.id in have for r in have[j.id]]
+    return rows, failures
+
+
+def _on_pool(todo: list[Job], calibration: dict, workers: int, finished) -> None:
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(run_job, j, calibration): j for j in todo}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    job = pending.pop(f)
+                    exc = f.exception()
+                    finished(job, None if exc else f.result(),
+                             f"{type(exc).__name__}: {exc}" if exc else None)
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+
+
+def _on_dask(todo: list[Job], calibration: dict, scheduler: str, finished) -> None:
+    from distributed import Client, as_completed
+    with Client(scheduler, timeout="20s") as client:
+        cal = client.scatter(calibration, broadcast=True)
+        futures = {client.submit(run_job, j, cal, key=f"truck-job-{j.id}", retries=2): j
+                   for j in todo}
+        try:
+            for f in as_completed(futures):
+                job = futures[f]
+                if f.status == "finished":
+                    finished(job, f.result(), None)
+                else:
+                    exc = f.exception()
+                    finished(job, None, f"{type(exc).__name__}: {exc}")
+        except BaseException:
+            client.cancel(list(futures))
+            raise

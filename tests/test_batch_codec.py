@@ -1,0 +1,122 @@
+"""The batch codec packs every frame of a run bit for bit as cantools does through the
+Encoder, and unpacks every frame to the values (and Python types) Checker.check gives;
+run_shared's rows are those of a run over the python-can virtual bus."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bench.loop import run_loop, run_shared
+from plant_sim.publisher import Publisher
+from plant_sim.scenario import build
+from plant_sim.simulator import Simulator
+from truckbus.batch import BatchCodec, BatchCodecError
+from truckbus.codec import Checker, Encoder
+from truckbus.dbc import ECU, PLANT, load_database, messages_from
+
+DB = load_database()
+# a sensor offset that drives U_em past its range (saturation) and a noisy truck
+RUNS = [{"cycle": "ftp75", "seed": 4, "duration_s": 40.0},
+        {"cycle": "eudc", "seed": 5, "duration_s": 40.0,
+         "faults": [{"name": "f_U_em_sens", "start_s": 10.0, "magnitude": 900.0}]}]
+
+
+@pytest.fixture(scope="module", params=range(len(RUNS)))
+def run(request):
+    sc = build("batch", RUNS[request.param])
+    sim = Simulator(sc)
+    pub = Publisher(DB, sim.names, sim.sensors.names)
+    frames = []
+    while not sim.done:
+        k = sim.k
+        row = sim.step()
+        frames.append(pub.frames(k, row[0], row))
+    again = Simulator(sc)
+    result = again.run()
+    return frames, Publisher(DB, result.names, again.sensors.names).frame_arrays(result.data)
+
+
+def test_every_frame_of_a_run_is_packed_bit_for_bit_as_cantools_packs_it(run):
+    frames, arrays = run
+    for j, (m, data) in enumerate(arrays):
+        assert data.shape == (len(frames), m.length)
+        for k, tick in enumerate(frames):
+            assert tick[j].arbitration_id == m.frame_id
+            assert bytes(data[k]) == bytes(tick[j].data), (m.name, k)
+
+
+def test_the_saturating_run_does_saturate():
+    sc = build("batch", RUNS[1])
+    result = Simulator(sc).run()
+    assert result["U_em_sens"].max() > 600.0          # beyond PLANT_EM.U_em's range
+
+
+def test_every_frame_unpacks_to_what_the_checker_decodes(run):
+    frames, arrays = run
+    checker = Checker(messages_from(DB, PLANT))
+    for j, (m, data) in enumerate(arrays):
+        values, crc_ok, in_range = BatchCodec(m).decode(data)
+        assert crc_ok.all() and in_range.all()
+        for k, tick in enumerate(frames):
+            ref = checker.check(tick[j]).values
+            got = {name: values[name][k] for name in values}
+            assert got == ref
+            assert [type(v) for v in got.values()] == [type(v) for v in ref.values()]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
+def test_random_values_pack_as_cantools_packs_them(data):
+    """Values in and far beyond each signal's range, on every message either node sends."""
+    messages = messages_from(DB, PLANT) + messages_from(DB, ECU)
+    m = data.draw(st.sampled_from(messages))
+    counter = data.draw(st.integers(0, 15))
+    values = {}
+    for s in m.signals:
+        if s.name in ("crc", "alive_counter"):
+            continue
+        lo, hi = s.minimum, s.maximum
+        span = hi - lo
+        values[s.name] = data.draw(st.one_of(
+            st.floats(lo, hi), st.floats(lo - 2 * span, hi + 2 * span),
+            st.sampled_from([lo, hi, 0.0, lo + s.scale / 2, hi - s.scale / 2])))
+    ref = Encoder([m]).encode(m, values, counter)
+    got = BatchCodec(m).encode({k: np.array([v]) for k, v in values.items()}, np.array([counter]))
+    assert bytes(got[0]) == bytes(ref.data)
+    dec, crc_ok, in_range = BatchCodec(m).decode(got)
+    assert crc_ok[0] and in_range[0]
+    assert {k: v[0] for k, v in dec.items()} == m.decode(bytes(ref.data), decode_choices=False)
+
+
+def test_a_corrupted_frame_fails_the_batch_crc_check():
+    m = messages_from(DB, PLANT)[0]
+    codec = BatchCodec(m)
+    data = codec.encode({s.name: np.zeros(3) for s in m.signals}, np.arange(3))
+    data[1, 5] ^= 0x10
+    _, crc_ok, _ = codec.decode(data)
+    assert crc_ok.tolist() == [True, False, True]
+
+
+def test_a_message_it_cannot_pack_is_refused_by_name():
+    import cantools
+    db = cantools.database.load_string(
+        'VERSION ""\nBS_:\nBU_: A\nBO_ 1 BIG: 8 A\n SG_ x : 7|16@0+ (1,0) [0|100] "" A\n', "dbc")
+    with pytest.raises(BatchCodecError, match=r"BIG\.x"):
+        BatchCodec(db.messages[0])
+
+
+def test_systems_sharing_a_run_give_what_each_gives_over_the_virtual_bus():
+    sc = build("shared", {"cycle": "ftp75", "seed": 3, "duration_s": 100.0,
+                          "noise": {"w_gb": {"additive_power": 0.05}},
+                          "faults": [{"name": "f_em_R", "start_s": 50.0, "magnitude": 2.0}]})
+    shared = run_shared(sc, [1, 2, 3])
+    for system in (1, 2, 3):
+        bus = run_loop(sc, system)
+        fast = shared[system]
+        for key in ("tick", "r", "T", "valid", "alarm", "candidates", "gear"):
+            assert np.array_equal(getattr(fast, key), getattr(bus, key)), (system, key)
+        assert fast.dtcs == bus.dtcs and fast.health == bus.health
+    assert [d["name"] for d in shared[1].dtcs] == ["f_em_R"]     # the run does diagnose

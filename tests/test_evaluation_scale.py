@@ -1,0 +1,167 @@
+"""Evaluation at scale: rows written as jobs finish, an interrupted evaluation resumed
+without losing or repeating a row, the same rows on a Dask cluster that loses a worker,
+plans and their errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from bench.evaluate import evaluate
+from bench.plan import PlanError, load_plan
+
+ROOT = Path(__file__).resolve().parent.parent
+PLAN = """
+[[study]]
+name = "small"
+systems = [1, 2, 3]
+scenarios = ["sc"]
+seeds = {{ first = 1, count = {count} }}
+fault_time_s = [15.0, 45.0]
+"""
+
+
+def _plan(tmp_path: Path, count: int = 2, duration: float = 60.0) -> Path:
+    sc = tmp_path / "sc"
+    sc.mkdir()
+    (sc / "ff.toml").write_text(f'cycle = "ftp75"\nduration_s = {duration}\n')
+    (sc / "ki.toml").write_text(f'cycle = "ftp75"\nduration_s = {duration}\n[[faults]]\n'
+                                'name = "f_em_ki"\nstart_s = 30.0\nmagnitude = 0.5\n')
+    p = tmp_path / "plan.toml"
+    p.write_text(PLAN.format(count=count))
+    return p
+
+
+def _rows(report: Path) -> list[dict]:
+    return json.loads((report / "report.json").read_text())
+
+
+def _cli(*args, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "bench.cli", "evaluate", *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory):
+    """A whole evaluation here: 2 scenarios x 3 seeds x (System 1 | Systems 2 and 3)."""
+    tmp = tmp_path_factory.mktemp("local")
+    rows, failures = evaluate(load_plan(_plan(tmp, count=3)), tmp / "report", workers=2)
+    return tmp, rows, failures
+
+
+def test_one_plant_run_serves_the_systems_that_share_its_noise(local):
+    _, rows, failures = local
+    assert not failures and len(rows) == 2 * 3 * 3
+    jobs = {}
+    for r in rows:
+        jobs.setdefault(r["job"], set()).add(r["system"])
+    assert sorted(map(sorted, jobs.values())) == [[1]] * 6 + [[2, 3]] * 6
+
+
+def test_fault_times_are_drawn_in_the_range_and_recorded_per_row(local):
+    _, rows, _ = local
+    times = {(r["seed"], r["fault_time_s"]) for r in rows if r["fault"]}
+    assert len(times) == 3 and all(15.0 <= t <= 45.0 for _, t in times)
+    for r in rows:
+        if r["fault"]:
+            assert r["draw"]["fault_time_s"] == r["fault_time_s"]
+            assert r["scenario_table"]["faults"][0]["start_s"] == r["fault_time_s"]
+
+
+def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_report(local, tmp_path):
+    tmp, rows, _ = local
+    plan = tmp / "plan.toml"
+    report = tmp_path / "report"
+    p = _cli("--plan", str(plan), "--report", str(report), "--workers", "1",
+             start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list((report / "rows").glob("*.json")) if
+                                                  (report / "rows").is_dir() else []) < 2:
+            time.sleep(0.05)
+        os.killpg(p.pid, signal.SIGKILL)               # the evaluation and its pool
+        p.wait(10)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    kept = list((report / "rows").glob("*.json"))
+    assert 2 <= len(kept) < 12 and not (report / "report.json").exists()
+    for f in kept:                                    # every kept file is whole
+        assert json.loads(f.read_text())
+    done_before = {f.name: f.stat().st_mtime_ns for f in kept}
+    q = _cli("--plan", str(plan), "--report", str(report))
+    out, err = q.communicate(timeout=300)
+    assert q.returncode == 0, err
+    for name, mtime in done_before.items():           # finished jobs were not run again
+        assert (report / "rows" / name).stat().st_mtime_ns == mtime
+    assert _rows(report) == rows
+
+
+def test_the_same_rows_on_a_dask_cluster_that_loses_a_worker(local, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    tmp, rows, _ = local
+    killed = []
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=50) as cluster, \
+            distributed.Client(cluster) as client:
+        pids = client.run(os.getpid)
+
+        def kill_a_busy_worker():
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and not killed:
+                for addr, tasks in client.processing().items():
+                    if tasks and addr in pids:
+                        time.sleep(0.3)               # into the job
+                        os.kill(pids[addr], signal.SIGKILL)
+                        killed.append(addr)
+                        return
+                time.sleep(0.02)
+
+        killer = threading.Thread(target=kill_a_busy_worker)
+        killer.start()
+        try:
+            got, failures = evaluate(load_plan(tmp / "plan.toml"), tmp_path / "report",
+                                     scheduler=cluster.scheduler_address)
+        finally:
+            killer.join()
+    assert killed, "no worker was busy to kill"
+    assert not failures
+    assert got == rows                                # nothing lost, nothing twice, the same
+    assert len({(r["job"], r["system"]) for r in got}) == len(got)
+
+
+def test_calibration_seeds_are_refused_for_evaluation(tmp_path):
+    plan = _plan(tmp_path)
+    plan.write_text(plan.read_text().replace("first = 1", "first = 1001"))
+    with pytest.raises(PlanError, match=r"seeds \[1001, 1002\] are the calibration's"):
+        evaluate(load_plan(plan), tmp_path / "report")
+
+
+@pytest.mark.parametrize("text, where", [
+    ("[[study]]\nname = 'a'\nsystems = [4]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n",
+     "study 'a'.systems"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['nowhere']\nseeds = {first = 1, count = 1}\n",
+     "study 'a'.scenarios"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = [1, 2]\n", "study 'a'.seeds"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
+     "mismatch_percent = {'chassis.wings' = [5]}\n", "mismatch_percent.chassis.wings"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
+     "magnitudes = {f_em_ki = [0.5]}\nfault_time_s = [1, 2]\n", "give at most one of"),
+    ("[[study]]\nname = 'a'\nsytems = [1]\n", "study[0].sytems: unknown key"),
+])
+def test_a_bad_plan_gets_one_line_naming_the_key(tmp_path, text, where):
+    _plan(tmp_path)
+    (tmp_path / "plan.toml").write_text(text)
+    p = _cli("--plan", str(tmp_path / "plan.toml"), "--report", str(tmp_path / "r"))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2
+    assert err.count("\n") == 1 and where in err and "Traceback" not in err
