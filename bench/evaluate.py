@@ -59,7 +59,8 @@ def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
     # a DTC that names a fault other than the one injected sends a mechanic to a good part
     wrong = [c for c in confirmed if c["dtc"] in tr.faults and (not fault or c["dtc"] != fault.name)]
     return {"system": system, "scenario": sc.name, "fault": fault.name if fault else None,
-            "seed": sc.seed, "fault_time_s": t_f, "fault_magnitude": fault.magnitude if fault else None, "detection_time_s": detection,
+            "seed": sc.seed, "fault_time_s": t_f,
+            "fault_magnitude": fault.magnitude if fault else None, "detection_time_s": detection,
             "isolation_time_s": isolation, "first_isolation_time_s": first_isolation,
             "final_candidates": names(int(tr.candidates[-1]), tr.faults),
             "false_alarm": false_alarm,
