@@ -7,6 +7,7 @@ for the same run (tests/test_fast_path.py)."""
 from __future__ import annotations
 
 import itertools
+import json
 from dataclasses import dataclass
 
 import can
@@ -17,7 +18,7 @@ from ecu_diag.com import Com, Tick
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import Scenario
-from plant_sim.simulator import RunResult, Simulator
+from plant_sim.simulator import RunResult, Simulator, with_noise
 from truckbus.batch import BatchCodec
 from truckbus.codec import Checked
 from truckbus.dbc import load_database
@@ -42,15 +43,20 @@ class Trace:
     health: dict
 
 
-def decoded_ticks(scenario: Scenario, timeout_ticks: int | None = None) -> tuple[Com, list[Tick], RunResult]:
+def decoded_ticks(scenario: Scenario, timeout_ticks: int | None = None
+                  ) -> tuple[Com, list[Tick], RunResult]:
     """The plant's frames of a whole run, encoded, checked and decoded as the ECU's Com
-    does, without a bus: (com, ticks, the plant's run). The frames of the run are packed
-    and unpacked at once (truckbus.batch, bit for bit cantools' frames and values); Com
-    takes them one by one, in the order the plant sends them."""
+    does, without a bus: (com, ticks, the plant's run)."""
+    run = Simulator(scenario).run()
+    return (*decode_run(run, timeout_ticks), run)
+
+
+def decode_run(run: RunResult, timeout_ticks: int | None = None) -> tuple[Com, list[Tick]]:
+    """A run's frames packed and unpacked at once (truckbus.batch: bit for bit cantools'
+    frames and values); Com takes them one by one, in the order the plant sends them."""
     db = load_database()
-    sim = Simulator(scenario)
-    run = sim.run()
-    pub = Publisher(db, run.names, sim.sensors.names)
+    sensors = [n[:-len("_sens")] for n in run.names if n.endswith("_sens")]
+    pub = Publisher(db, run.names, sensors)
     com = Com(db, timeout_ticks or load_calibration()["com"]["timeout_ticks"])
     decoded = []
     for m, data in pub.frame_arrays(run.data):
@@ -62,19 +68,29 @@ def decoded_ticks(scenario: Scenario, timeout_ticks: int | None = None) -> tuple
         for m, values, crc_ok, in_range in frames:
             ticks += com.accept(com.checker.check_decoded(m, values, in_range) if crc_ok
                                 else Checked(m, None, "bad_crc"))
-    return com, ticks + com.flush(), run
+    return com, ticks + com.flush()
 
 
-def run_shared(scenario: Scenario, systems, calibration: dict | None = None) -> dict[int, Trace]:
+def run_shared(scenario: Scenario, systems, calibration: dict | None = None,
+               noise_of: dict[int, dict] | None = None) -> dict[int, Trace]:
     """Every system in ``systems`` on one plant run of ``scenario``: the ECU never feeds
-    back into the plant, so the systems that share its noise share its frames. Each
-    system's Ecu takes the decoded ticks as it takes them from its own Com (its
-    ``diagnose``; the frames it would send change nothing it computes)."""
+    back into the plant. ``noise_of[system]``, when given, is the sensor noise that system
+    sees; noises that differ only in sensors the plant does not read share the run
+    (plant_sim.simulator.with_noise). Each system's Ecu takes the decoded ticks as it
+    takes them from its own Com (``diagnose``; the frames it would send change nothing
+    it computes)."""
     db = load_database()
     cal = calibration or load_calibration()
-    com, ticks, _ = decoded_ticks(scenario, cal["com"]["timeout_ticks"])
+    run = Simulator(scenario).run()
+    noise_of = noise_of or {s: scenario.noise for s in systems}
+    decoded: dict[str, tuple[Com, list[Tick]]] = {}
     out = {}
     for system in systems:
+        key = json.dumps(noise_of[system], sort_keys=True)
+        if key not in decoded:
+            seen = run if noise_of[system] == scenario.noise else with_noise(run, noise_of[system])
+            decoded[key] = decode_run(seen, cal["com"]["timeout_ticks"])
+        com, ticks = decoded[key]
         ecu = Ecu(db, cal, system, com=com)
         rec = _Recorder(ecu)
         for t in ticks:

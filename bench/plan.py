@@ -10,9 +10,9 @@ and seeds, and may vary one thing across its runs:
 - ``envelope = "FILE"`` and ``draws = N``: N scenarios drawn at random (bench.draws).
 
 A job is one plant run and every system that shares it (the systems whose noise is the
-same). Its id is a digest of what it computes, so a report folder resumes by id. Every
-draw comes from a generator seeded by the study, the scenario and the seed, so the
-same plan gives the same jobs.
+same on the sensors the plant reads). Its id is a digest of what it computes, so a
+report folder resumes by id. Every draw comes from a generator seeded by the study,
+the scenario and the seed, so the same plan gives the same jobs.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import numpy as np
 
 from bench.scenarios import SYSTEM_NOISE
 from plant_sim.scenario import ScenarioError, build, load_scenario
+from plant_sim.simulator import FEEDBACK
 
 EVALUATION_SEEDS = tuple(range(1, 11))
 SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
@@ -49,6 +50,7 @@ class Job:
     systems: list[int]
     scenario: dict                 # the scenario table as a file would hold it
     base_dir: str                  # where its relative cycle path points
+    noise_of: dict = field(default_factory=dict)   # {system: the sensor noise it sees}
     draw: dict = field(default_factory=dict)    # what the study varied for this run
     figure: bool = False           # draw its figures (first seed of a scenario)
     id: str = ""
@@ -92,12 +94,14 @@ def _rng(*key) -> np.random.Generator:
     return np.random.default_rng([zlib.crc32(json.dumps(key).encode())])
 
 
-def _noise_groups(systems, raw_noise: dict) -> list[list[int]]:
-    """Systems whose sensors have the same noise share a plant run."""
-    groups: dict[str, list[int]] = {}
+def _noise_groups(systems, raw_noise: dict) -> list[dict[int, dict]]:
+    """Systems whose sensors have the same noise where the plant reads them (FEEDBACK)
+    share a plant run: {system: the noise it sees} per run."""
+    groups: dict[str, dict[int, dict]] = {}
     for s in systems:
         noise = {**SYSTEM_NOISE[s], **raw_noise}
-        groups.setdefault(json.dumps(noise, sort_keys=True), []).append(s)
+        fed_back = {k: v for k, v in noise.items() if k in FEEDBACK}
+        groups.setdefault(json.dumps(fed_back, sort_keys=True), {})[s] = noise
     return list(groups.values())
 
 
@@ -128,7 +132,9 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
             draw_systems = [s for s in study.systems
                             if not raw.get("faults") or raw["faults"][0]["name"] in SYSTEM_FAULTS[s]]
             for group in _noise_groups(draw_systems, {}):
-                jobs.append(Job(study.name, group, raw, str(env.base_dir), draw))
+                s0 = min(group)
+                jobs.append(Job(study.name, sorted(group), {**raw, "noise": group[s0]},
+                                str(env.base_dir), group, draw))
         return _identify(jobs, calibration_digest)
     for path in study.scenarios:
         sc = load_scenario(path)                      # a bad file fails here, by name
@@ -162,16 +168,16 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
                 if "vehicle" in change:
                     r = _with_vehicle(r, change["vehicle"])
                 for group in _noise_groups(systems, raw.get("noise", {})):
-                    r_g = {**r, "noise": {**SYSTEM_NOISE[group[0]], **raw.get("noise", {})}}
-                    jobs.append(Job(study.name, group, r_g, str(path.parent.resolve()), d,
-                                    figure=study.figures and n == 0 and change == {}))
+                    r_g = {**r, "noise": group[min(group)]}
+                    jobs.append(Job(study.name, sorted(group), r_g, str(path.parent.resolve()),
+                                    group, d, figure=study.figures and n == 0 and change == {}))
     return _identify(jobs, calibration_digest)
 
 
 def _identify(jobs: list[Job], calibration_digest: str) -> list[Job]:
     for j in jobs:
-        key = json.dumps([j.study, j.systems, j.scenario, j.draw, calibration_digest],
-                         sort_keys=True)
+        key = json.dumps([j.study, j.systems, j.scenario, {str(k): v for k, v in j.noise_of.items()},
+                          j.draw, calibration_digest], sort_keys=True)
         j.id = hashlib.sha1(key.encode()).hexdigest()[:16]
     return jobs
 

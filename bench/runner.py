@@ -25,7 +25,7 @@ def run_job(job: Job, calibration: dict) -> dict:
     from bench.evaluate import summarize
     from bench.loop import run_shared
     sc = job.build()
-    traces = run_shared(sc, job.systems, calibration)
+    traces = run_shared(sc, job.systems, calibration, job.noise_of)
     rows = [{"study": job.study, "job": job.id, **summarize(traces[s], sc, s), "draw": job.draw,
              "scenario_table": job.scenario} for s in job.systems]
     return {"rows": rows, "traces": traces if job.figure else {}}

@@ -33,6 +33,11 @@ class Ecu:
         self.diagnoser = diagnoser or create_system(system, calibration, signal_message, self.dt)
         self.tick_listeners: list = []       # called with (tick, outputs) after every tick
         self.state = self.diagnoser.init_state()
+        self._all_usable = frozenset(self.com.names)
+        # per fault: the bitmask of the tests that can see it (its tests' results pass it)
+        masks = getattr(self.diagnoser, "masks", [])
+        self._tests_of = [sum(1 << k for k, m in enumerate(masks) if m >> i & 1)
+                          for i in range(len(getattr(self.diagnoser, "faults", [])))]
         tx = messages_from(db, ECU)
         self.tx = {m.name: m for m in tx}
         self.encoder = Encoder(tx)
@@ -91,7 +96,8 @@ class Ecu:
             self.first_tick = t.tick
         self.last_tick = t.tick
         self._comm_lost_by_watchdog = False
-        usable = frozenset(n for n in self.com.names if n not in t.timed_out)
+        usable = (frozenset(n for n in self.com.names if n not in t.timed_out) if t.timed_out
+                  else self._all_usable)
         self.outputs = self.diagnoser.step(self.state, t.values, usable)
         for listener in self.tick_listeners:
             listener(t.tick, self.outputs)
@@ -100,11 +106,14 @@ class Ecu:
             changed |= self.dem.report(COMM_DTC, True, t.outage_from)
         changed |= self.dem.report(COMM_DTC, bool(t.timed_out), t.tick)
         faults = getattr(self.diagnoser, "faults", [])
-        valid = [x["valid"] for x in self.outputs.tests]
+        valid = 0
+        for k, x in enumerate(self.outputs.tests):
+            if x["valid"]:
+                valid |= 1 << k
         for i, fault in enumerate(faults):      # a DTC for a single isolated fault
             if self.outputs.candidates == 1 << i:
                 changed |= self.dem.report(fault, True, t.tick)
-            elif all(v for v, m in zip(valid, self.diagnoser.masks) if m >> i & 1):
+            elif self._tests_of[i] & ~valid == 0:
                 changed |= self.dem.report(fault, False, t.tick)   # its tests ran: passed
         return changed
 

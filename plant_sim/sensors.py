@@ -54,6 +54,17 @@ class _Stream:
         self._i += 1
         return x
 
+    def first(self, n: int) -> np.ndarray:
+        """The first n samples of a fresh stream: what n calls of ``next`` return."""
+        return np.concatenate([self._rng.standard_normal(BLOCK)
+                               for _ in range(-(-n // BLOCK))])[:n]
+
+
+def measured(y, n_p, n_a, offset):
+    """(4.3): a sensor's measurement of y with proportional and additive noise and its
+    offset; floats or arrays alike."""
+    return y + y * n_p + n_a + offset
+
 
 class SensorSet:
     def __init__(self, specs: dict[str, SensorSpec], sample_rate: float, seed: int):
@@ -62,6 +73,7 @@ class SensorSet:
         # Band-Limited White Noise: sigma = sqrt(power / sample period)  (NOTES.md)
         self._sig_a = [math.sqrt(s.additive_power * sample_rate) for s in specs.values()]
         self._sig_p = [math.sqrt(s.proportional_power * sample_rate) for s in specs.values()]
+        self._seed = seed
         self._add = [_Stream(seed, n, 0) for n in self.names]
         self._prop = [_Stream(seed, n, 1) for n in self.names]
         self.signals = [s.signal for s in specs.values()]
@@ -71,4 +83,13 @@ class SensorSet:
         """Sensor ``self.names[i]`` measuring true value y: y + y n_p + n_a + offset (4.3)."""
         n_a = self._sig_a[i] * self._add[i].next()
         n_p = self._sig_p[i] * self._prop[i].next()
-        return y + y * n_p + n_a + self.offsets[self.names[i]]
+        return measured(y, n_p, n_a, self.offsets[self.names[i]])
+
+    def run_of(self, i: int, y: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """Sensor i's measurements over a whole run of true values ``y`` (one a tick, from
+        tick 0) with ``offset`` at each tick: what ``measure`` gives tick by tick."""
+        n = len(y)
+        seed, name = self._seed, self.names[i]
+        n_a = self._sig_a[i] * _Stream(seed, name, 0).first(n)
+        n_p = self._sig_p[i] * _Stream(seed, name, 1).first(n)
+        return measured(y, n_p, n_a, offset)

@@ -19,7 +19,7 @@ import numpy as np
 from plant_sim import models
 from plant_sim.faults import apply_fault
 from plant_sim.scenario import Scenario
-from plant_sim.sensors import SensorSet, load_sensor_specs
+from plant_sim.sensors import SensorSet, SensorSpec, load_sensor_specs
 from plant_sim.signals import TRUE_SIGNALS
 
 
@@ -36,13 +36,52 @@ class RunResult:
         return self.data[:, self.names.index(name)]
 
 
+# The sensors the plant's controllers read (driver and energy management, the local
+# controllers): only these feed back into the truck's motion.
+FEEDBACK = ("w_ice", "w_em", "U_batt_a", "I_batt")
+
+
+def sensor_specs(scenario: Scenario) -> tuple[float, dict[str, SensorSpec]]:
+    """Sample rate and sensors with the scenario's noise."""
+    rate, specs = load_sensor_specs()
+    for name, over in scenario.noise.items():
+        specs[name] = replace(specs[name], **over)
+    return rate, specs
+
+
+def with_noise(result: RunResult, noise: dict[str, dict[str, float]]) -> RunResult:
+    """The run ``result`` seen through sensors with ``noise`` instead of its scenario's.
+    Only the sensors in FEEDBACK move the truck, so where the two noises differ only in
+    others, the truck moves the same and those sensors' columns are measured again from
+    the same noise streams: bit for bit the run with ``noise`` (tests/test_batch_codec.py).
+    Anything else is refused."""
+    sc = replace(result.scenario, noise=noise)
+    rate, old = sensor_specs(result.scenario)
+    _, new = sensor_specs(sc)
+    changed = [n for n in new if new[n] != old[n]]
+    if set(changed) & set(FEEDBACK):
+        raise ValueError(f"the noise of {sorted(set(changed) & set(FEEDBACK))} moves the truck: "
+                         "it needs a run of its own")
+    sensors = SensorSet(new, rate, sc.seed)
+    data = result.data.copy()
+    t = np.arange(len(data)) / rate
+    for n in changed:
+        i = sensors.names.index(n)
+        offset = np.zeros(len(data))
+        for f in sc.faults:
+            if f.name == new[n].fault:
+                offset = np.where(f.start_s <= t + 1e-9, offset + f.magnitude, offset)
+        y = result[new[n].signal]
+        data[:, result.names.index(f"{n}_sens")] = sensors.run_of(i, y, offset)
+    return RunResult(sc, result.names, data, result.energy, result.kinetic_energy,
+                     result.wall_time_s)
+
+
 class Simulator:
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         p = scenario.parameters()
-        rate, specs = load_sensor_specs()
-        for name, over in scenario.noise.items():
-            specs[name] = replace(specs[name], **over)
+        rate, specs = sensor_specs(scenario)
         self.dt = 1.0 / rate
         self.n_ticks = int(round(scenario.duration_s * rate)) + 1
         self.substeps = int(p["solver"]["substeps"])
@@ -85,7 +124,7 @@ class Simulator:
         for i, sig in enumerate(sen.signals):
             if sig != "U_em":
                 meas[i] = sen.measure(i, true[sig])
-        w_ice_s, w_em_s = meas[idx["w_ice"]], meas[idx["w_em"]]
+        w_ice_s, w_em_s = meas[idx["w_ice"]], meas[idx["w_em"]]      # FEEDBACK
         drv = self.driver.step(dt, cond.v_ref, s.v)
         ctl = self.controller.step(dt, drv, w_ice_s, self.soc_est)
         ice_controller = veh.engine.local_controller(ctl.T_ice_req, w_ice_s)

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from bench.loop import run_loop, run_shared
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import build
-from plant_sim.simulator import Simulator
+from plant_sim.simulator import Simulator, with_noise
 from truckbus.batch import BatchCodec, BatchCodecError
 from truckbus.codec import Checker, Encoder
 from truckbus.dbc import ECU, PLANT, load_database, messages_from
@@ -109,14 +109,35 @@ def test_a_message_it_cannot_pack_is_refused_by_name():
 
 
 def test_systems_sharing_a_run_give_what_each_gives_over_the_virtual_bus():
-    sc = build("shared", {"cycle": "ftp75", "seed": 3, "duration_s": 100.0,
-                          "noise": {"w_gb": {"additive_power": 0.05}},
-                          "faults": [{"name": "f_em_R", "start_s": 50.0, "magnitude": 2.0}]})
-    shared = run_shared(sc, [1, 2, 3])
+    """System 1 with its own noise, Systems 2 and 3 with w_gb power 0.05 (spec 4.5), all
+    on one plant run, against each system's own run over the bus."""
+    raw = {"cycle": "ftp75", "seed": 3, "duration_s": 100.0,
+           "faults": [{"name": "f_em_R", "start_s": 50.0, "magnitude": 2.0}]}
+    noisy = {"w_gb": {"additive_power": 0.05}}
+    shared = run_shared(build("shared", raw), [1, 2, 3], None, {1: {}, 2: noisy, 3: noisy})
     for system in (1, 2, 3):
-        bus = run_loop(sc, system)
+        bus = run_loop(build("own", {**raw, "noise": {} if system == 1 else noisy}), system)
         fast = shared[system]
         for key in ("tick", "r", "T", "valid", "alarm", "candidates", "gear"):
             assert np.array_equal(getattr(fast, key), getattr(bus, key)), (system, key)
         assert fast.dtcs == bus.dtcs and fast.health == bus.health
     assert [d["name"] for d in shared[1].dtcs] == ["f_em_R"]     # the run does diagnose
+
+
+@pytest.mark.parametrize("faults", [[], [{"name": "f_w_gb_sens", "start_s": 20.0, "magnitude": 10.0}]])
+def test_a_run_seen_through_other_noise_is_the_run_with_that_noise(faults):
+    """System 1 and Systems 2-3 differ in the w_gb sensor's noise alone: one run serves
+    both, bit for bit, also with an offset fault on that sensor."""
+    raw = {"cycle": "ftp75", "seed": 7, "duration_s": 40.0, "faults": faults}
+    quiet = Simulator(build("a", raw)).run()
+    noisy_noise = {"w_gb": {"additive_power": 0.05}}
+    noisy = Simulator(build("b", {**raw, "noise": noisy_noise})).run()
+    assert not np.array_equal(quiet.data, noisy.data)
+    assert np.array_equal(with_noise(quiet, noisy_noise).data, noisy.data)
+    assert np.array_equal(with_noise(noisy, {}).data, quiet.data)
+
+
+def test_noise_on_a_sensor_the_plant_reads_needs_a_run_of_its_own():
+    run = Simulator(build("a", {"cycle": "ftp75", "duration_s": 2.0})).run()
+    with pytest.raises(ValueError, match="w_ice"):
+        with_noise(run, {"w_ice": {"additive_power": 0.1}})

@@ -51,19 +51,21 @@ def _cli(*args, **kw) -> subprocess.Popen:
 
 @pytest.fixture(scope="module")
 def local(tmp_path_factory):
-    """A whole evaluation here: 2 scenarios x 3 seeds x (System 1 | Systems 2 and 3)."""
+    """A whole evaluation here: 2 scenarios x 3 seeds x Systems 1, 2 and 3."""
     tmp = tmp_path_factory.mktemp("local")
     rows, failures = evaluate(load_plan(_plan(tmp, count=3)), tmp / "report", workers=2)
     return tmp, rows, failures
 
 
-def test_one_plant_run_serves_the_systems_that_share_its_noise(local):
+def test_one_plant_run_serves_every_system(local):
+    """Systems 1 and 2-3 differ only in the w_gb sensor's noise, which the plant never
+    reads: one plant run a scenario and seed."""
     _, rows, failures = local
     assert not failures and len(rows) == 2 * 3 * 3
     jobs = {}
     for r in rows:
         jobs.setdefault(r["job"], set()).add(r["system"])
-    assert sorted(map(sorted, jobs.values())) == [[1]] * 6 + [[2, 3]] * 6
+    assert sorted(map(sorted, jobs.values())) == [[1, 2, 3]] * 6
 
 
 def test_fault_times_are_drawn_in_the_range_and_recorded_per_row(local):
@@ -93,7 +95,7 @@ def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
     kept = list((report / "rows").glob("*.json"))
-    assert 2 <= len(kept) < 12 and not (report / "report.json").exists()
+    assert 2 <= len(kept) < 6 and not (report / "report.json").exists()
     for f in kept:                                    # every kept file is whole
         assert json.loads(f.read_text())
     done_before = {f.name: f.stat().st_mtime_ns for f in kept}
