@@ -31,6 +31,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_loop.py --duration 600 --repeat 3 --json out/bench/loop.json
 	$(BIN)/python benchmarks/bench_loop.py --realtime --duration 60 --json out/bench/loop_realtime.json
 	$(BIN)/truck-bench complexity --json out/bench/complexity.json
+	$(BIN)/python benchmarks/bench_evaluate.py --json out/bench/evaluate.json
 
 # the generated tables of README.md and docs/: from out/bench when there is one, then
 # from what docs/results/ holds

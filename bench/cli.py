@@ -65,7 +65,8 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
                     help="truck parameter overrides for every run of --scenarios, "
                          "e.g. controller.em_share=1.0")
     ev.add_argument("--calibration", type=Path, help="ECU calibration to evaluate (default: shipped)")
-    rp = add("report", "write report.md of an evaluation folder again from its report.json")
+    rp = add("report", "write report.json and report.md of an evaluation folder again from "
+             "its rows (also while the evaluation runs, or after it was stopped)")
     rp.add_argument("dir", type=Path, metavar="DIR")
 
     st = add("structure", ECU_DIAG_COMMANDS["structure"])
@@ -161,19 +162,28 @@ def _evaluate(args) -> int:
 
 
 def _report(args) -> int:
+    """report.md again from the rows in DIR/rows: also of an evaluation that is still
+    running or was stopped (its report then covers the runs done so far)."""
     from bench.evaluate import calibration_seeds
     from bench.report import write_report
-    path = args.dir / "report.json"
-    if not path.is_file():
-        raise ValueError(f"{path}: no such file (run truck-bench evaluate --report {args.dir})")
-    try:
-        rows = json.loads(path.read_text())
-        failures_path = args.dir / "failures.json"
-        failures = json.loads(failures_path.read_text()) if failures_path.is_file() else []
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not a report: {exc}") from None
+    rows_dir = args.dir / "rows"
+    files = sorted(rows_dir.glob("*.json")) if rows_dir.is_dir() else []
+    if not files:
+        raise ValueError(f"{rows_dir}: no rows (run truck-bench evaluate --report {args.dir})")
+    rows = []
+    for f in files:
+        try:
+            rows += json.loads(f.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{f}: not a rows file: {exc}") from None
+    order = {"fault_free_ftp75": 0}
+    rows.sort(key=lambda r: (order.get(r["study"], 1), r["study"], r["scenario"], r["seed"],
+                             r["system"]))
+    failures_path = args.dir / "failures.json"
+    failures = json.loads(failures_path.read_text()) if failures_path.is_file() else []
+    (args.dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
     write_report(rows, failures, args.dir, calibration_seeds(None))
-    print(f"written {args.dir}/report.md")
+    print(f"{len(rows)} rows from {len(files)} jobs: written {args.dir}/report.json and report.md")
     return 0
 
 

@@ -25,7 +25,7 @@ BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated --
 ROW_KEYS = ("system", "scenario", "fault", "seed", "fault_time_s", "detection_time_s",
             "first_isolation_time_s", "isolation_time_s", "false_alarm", "activation",
             "confirmed_dtcs")
-BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "complexity")
+BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "complexity", "evaluate")
 
 
 # -- what the benchmarks write ----------------------------------------------------------
@@ -211,6 +211,18 @@ def benchmarks(bench: dict | None) -> str:
                     f"than 5 ms late (worst {lr['worst_lateness_ms']:.2f} ms); ECU got "
                     f"{lr['ecu_ticks']} of {lr['plant_ticks']} ticks, {lr['refused']} refused, "
                     f"{lr['timeouts']} timeouts | {lr['target']} |")
+    if "evaluate" in bench:
+        ev = bench["evaluate"]
+        what = {"bus": "each system its own plant run, frames over the virtual bus",
+                "batch": "each system its own plant run, batch-coded frames",
+                "shared_2_3": "Systems 2-3 share a plant run, System 1 its own",
+                "shared": "one plant run for all three"}
+        for name, w in ev["ways"].items():
+            rows.append(f"| one evaluation seed, 3 systems, {ev['seconds']:.0f} s of FTP75: {what[name]} "
+                        f"(`bench_evaluate.py`) | {w['median_s']:.2f} s, {w['speedup']:.2f}× the bus "
+                        f"path, {_median_of(ev['repeat'])}; 100 FTP75 seeds on {ev['workers']} "
+                        f"workers: {w['projected_100_seeds_min']:.1f} min projected | "
+                        f"{ev['targets']['projected_100_seeds_min']} |")
     return "\n".join([f"Machine: {_machine(bench)}.", ""] + rows) + "\n"
 
 

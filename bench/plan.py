@@ -3,7 +3,8 @@
 A plan (TOML) lists ``[[study]]`` tables. A study runs scenario files for some systems
 and seeds, and may vary one thing across its runs:
 
-- ``fault_time_s = [lo, hi]``: each run's fault starts at a time drawn in [lo, hi];
+- ``fault_time_s = [lo, hi]``: each run's fault starts at a time drawn in [lo, hi]
+  (with ``after_fault_s``, the run ends that long after its fault, or at the cycle's end);
 - ``magnitudes = {fault = [..]}``: each magnitude of that fault (detectability);
 - ``mismatch_percent = {"section.name" = [..]}``: the plant's parameter off the
   ECU's model by each percentage, one parameter at a time (the calibration stays);
@@ -35,8 +36,8 @@ SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
                  2: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
                  3: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_batt_sens_a",
                      "f_U_batt_sens_b", "f_w_gb_sens"]}
-STUDY_KEYS = {"name", "systems", "scenarios", "seeds", "fault_time_s", "magnitudes",
-              "mismatch_percent", "envelope", "draws", "figures"}
+STUDY_KEYS = {"name", "systems", "scenarios", "seeds", "fault_time_s", "after_fault_s",
+              "magnitudes", "mismatch_percent", "envelope", "draws", "figures"}
 VARIATIONS = ("fault_time_s", "magnitudes", "mismatch_percent", "envelope")
 
 
@@ -68,6 +69,7 @@ class Study:
     scenarios: list[Path]
     seeds: list[int]
     fault_time_s: tuple[float, float] | None = None
+    after_fault_s: float | None = None
     magnitudes: dict[str, list[float]] | None = None
     mismatch_percent: dict[str, list[float]] | None = None
     envelope: Path | None = None
@@ -164,6 +166,8 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
                         f["start_s"] = round(float(_rng(study.name, path.name, seed)
                                                    .uniform(lo, hi)), 2)
                         d["fault_time_s"] = f["start_s"]
+                        if study.after_fault_s is not None:
+                            r["duration_s"] = min(sc.cycle.duration_s, f["start_s"] + study.after_fault_s)
                     r["faults"] = [f] + r["faults"][1:]
                 if "vehicle" in change:
                     r = _with_vehicle(r, change["vehicle"])
@@ -245,6 +249,11 @@ def load_plan(path: Path) -> list[Study]:
             if hi is None or not 0 <= lo < hi:
                 raise PlanError(f"{w}.fault_time_s: expected [lo, hi] with 0 <= lo < hi")
             st.fault_time_s = (lo, hi)
+        if "after_fault_s" in s:
+            a = s["after_fault_s"]
+            if "fault_time_s" not in s or isinstance(a, bool) or not isinstance(a, (int, float)) or a <= 0:
+                raise PlanError(f"{w}.after_fault_s: expected a number > 0, with fault_time_s")
+            st.after_fault_s = float(a)
         if "magnitudes" in s:
             if not isinstance(s["magnitudes"], dict) or not s["magnitudes"]:
                 raise PlanError(f"{w}.magnitudes: expected a table of fault = [magnitudes]")

@@ -10,12 +10,19 @@ sequence restarts with the next frame that comes.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 
 from truckbus.codec import REFUSALS, Checked, Checker
 from truckbus.dbc import PLANT, messages_from
 
 TICK_MOD = 1 << 20
+
+
+def _getter(keys: list[str]):
+    """keys -> a function of a dict giving their values as a tuple, in order."""
+    get = operator.itemgetter(*keys)
+    return get if len(keys) > 1 else (lambda d: (get(d),))
 
 
 @dataclass
@@ -42,6 +49,11 @@ class Com:
         # zeros are never used
         self.values: dict[str, float] = {s.name: 0.0 for m in self.messages for s in m.signals
                                          if s.name not in ("crc", "alive_counter", "tick")}
+        # per message: its signals that become values, and a getter of them from a frame's
+        self._keys = {m.name: [s.name for s in m.signals if s.name in self.values]
+                      for m in self.messages}
+        self._getters = {n: _getter(keys) for n, keys in self._keys.items()}
+        self._all = frozenset(self.names)
         self.outages = 0
         self.last_seen: dict[str, int] = {}
         self._timed_out: set[str] = set()
@@ -101,17 +113,19 @@ class Com:
         self._last_tick, self._last_counter = tick, counter
         for name, vals in frames.items():
             self.last_seen[name] = tick
-            for k, v in vals.items():
-                if k not in ("crc", "alive_counter", "tick"):
-                    self.values[k] = v
-        timed_out = {n for n in self.names
-                     if tick - self.last_seen.get(n, tick - self.timeout_ticks - 1) > self.timeout_ticks}
+            self.values.update(zip(self._keys[name], self._getters[name](vals)))
+        if len(frames) == len(self.names):         # all came: none is older than the timeout
+            timed_out = set()
+        else:
+            timed_out = {n for n in self.names if tick - self.last_seen.get(
+                n, tick - self.timeout_ticks - 1) > self.timeout_ticks}
         self.timeouts += len(timed_out - self._timed_out)
         self._timed_out = timed_out
         for name in timed_out:          # the sequence starts afresh when it comes back
             self.checker.last_counter.pop(self._ids[name], None)
         self.ticks += 1
-        return [Tick(tick, dict(self.values), frozenset(frames), frozenset(timed_out),
+        fresh = self._all if len(frames) == len(self.names) else frozenset(frames)
+        return [Tick(tick, dict(self.values), fresh, frozenset(timed_out),
                      tick - gap - 1 + self.timeout_ticks + 1 if outage else None)]
 
     def _unwrap(self, raw: int) -> int:

@@ -1,0 +1,99 @@
+"""Benchmark: the cost of one evaluation seed, three systems, through the real frame path,
+for each way the evaluation has run them, measured in the same run on the same plant.
+
+- ``bus``: each system its own plant run, frames one by one over a python-can virtual
+  bus (bench.loop.run_loop; the evaluation's path before batch coding);
+- ``batch``: each system its own plant run, the run's frames packed and unpacked at once
+  (bench.loop.run_shared with one system);
+- ``shared_2_3``: Systems 2 and 3 on one plant run, System 1 on another;
+- ``shared``: all three on one plant run (System 1's other w_gb noise measured again).
+
+Prints the median of --repeat runs of each, its speed-up over ``bus``, and the projected
+wall time of 100 fault-free FTP75 seeds on --workers processes. Target: 100 x 3 runs in
+<= 10 min on this 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+from bench.docs import write_figures
+from bench.loop import run_loop, run_shared
+from bench.scenarios import SYSTEM_NOISE
+from plant_sim.scenario import build
+from plant_sim.simulator import Simulator
+
+FTP75_S = 1877.0
+TARGET_S = 600.0
+
+
+def _scenario(seconds: float, system: int, seed: int):
+    return build("bench", {"cycle": "ftp75", "seed": seed, "duration_s": seconds,
+                           "noise": SYSTEM_NOISE[system]})
+
+
+def ways(seconds: float, seed: int) -> dict:
+    noise = {s: SYSTEM_NOISE[s] for s in (1, 2, 3)}
+
+    def bus():
+        for s in (1, 2, 3):
+            run_loop(_scenario(seconds, s, seed), s)
+
+    def batch():
+        for s in (1, 2, 3):
+            run_shared(_scenario(seconds, s, seed), [s])
+
+    def shared_2_3():
+        run_shared(_scenario(seconds, 1, seed), [1])
+        run_shared(_scenario(seconds, 2, seed), [2, 3])
+
+    def shared():
+        run_shared(_scenario(seconds, 2, seed), [1, 2, 3], None, noise)
+
+    def plant():
+        Simulator(_scenario(seconds, 2, seed)).run()
+
+    return {"bus": bus, "batch": batch, "shared_2_3": shared_2_3, "shared": shared,
+            "plant_alone": plant}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2, help="for the projection")
+    ap.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
+    args = ap.parse_args()
+    walls: dict[str, list[float]] = {}
+    for i in range(args.repeat):                 # interleaved: each way sees the same load
+        for name, fn in ways(args.seconds, seed=i + 1).items():
+            t0 = time.perf_counter()
+            fn()
+            walls.setdefault(name, []).append(time.perf_counter() - t0)
+        print(f"repeat {i + 1}: " + ", ".join(f"{k} {v[-1]:.2f} s" for k, v in walls.items()),
+              flush=True)
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    scale = FTP75_S / args.seconds
+    rows = {}
+    for name in ("bus", "batch", "shared_2_3", "shared"):
+        projected = med[name] * scale * 100 / args.workers
+        rows[name] = {"median_s": round(med[name], 3),
+                      "speedup": round(med["bus"] / med[name], 2),
+                      "projected_100_seeds_min": round(projected / 60, 1)}
+        print(f"{name:>10}: {med[name]:.2f} s a seed of {args.seconds:.0f} s, "
+              f"{rows[name]['speedup']:.2f}x the bus path; 100 FTP75 seeds x 3 systems on "
+              f"{args.workers} workers: {projected / 60:.1f} min (target <= {TARGET_S / 60:.0f} min)")
+    rt = args.seconds / med["plant_alone"]
+    print(f"plant alone: {med['plant_alone']:.2f} s, {rt:.0f}x real time (target >= 1000x)")
+    write_figures(args.json, "evaluate", {
+        "seconds": args.seconds, "repeat": args.repeat, "workers": args.workers,
+        "ways": rows, "plant_alone_s": round(med["plant_alone"], 3),
+        "plant_realtime_factor": round(rt, 1),
+        "targets": {"projected_100_seeds_min": "<= 10 min", "plant_realtime_factor": ">= 1000x"}})
+
+
+if __name__ == "__main__":
+    main()
