@@ -148,12 +148,21 @@ def _evaluate(args) -> int:
                                 _vehicle_overrides(args.vehicle))]
     if args.restart and (args.report / "rows").is_dir():
         sh.rmtree(args.report / "rows")
-    rows, failures = evaluate(studies, args.report, ProgressBar("evaluation runs"), args.workers,
-                              args.calibration, args.scheduler)
+    try:
+        bar = ProgressBar("plant runs", piped_lines=True)
+        rows, failures = evaluate(studies, args.report, bar, args.workers, args.calibration,
+                                  args.scheduler)
+    except KeyboardInterrupt:
+        kept = len(list((args.report / "rows").glob("*.json")))
+        print(f"{sys.argv[0].rsplit('/', 1)[-1]}: interrupted; the rows of {kept} finished "
+              f"plant runs are kept in {args.report}/rows: run the same command to resume",
+              file=sys.stderr)
+        return 130
     fa = sum(r["false_alarm"] for r in rows)
     wrong = sum(bool(r["wrong_dtcs"]) for r in rows)
-    print(f"{len(rows)} runs, {fa} with a false alarm, {wrong} with a wrong DTC, "
-          f"{len(failures)} failed; report in {args.report}/report.md")
+    print(f"{len(rows)} runs ({len({r['job'] for r in rows})} plant runs), {fa} with a false "
+          f"alarm, {wrong} with a wrong DTC, {len(failures)} plant runs failed; report in "
+          f"{args.report}/report.md")
     if failures:
         print(f"{len(failures)} runs failed (listed in report.md); run again to retry them",
               file=sys.stderr)

@@ -1,8 +1,10 @@
 """truck-bench docs: the result tables of README.md and docs/*.md, generated from the
 committed inputs in docs/results/.
 
-- ``docs/results/evaluation.json``: a copy of an ``ecu-diag evaluate`` report.json (a row
-  per run, bench.evaluate.summarize); the tables are bench.evaluate's own.
+- ``docs/results/evaluation.json``: the rows of an ``ecu-diag evaluate`` report.json of
+  ``plans/statistics.toml`` (a row per run, bench.evaluate.summarize, without the
+  scenario tables, which each row's draw states); the tables are bench.evaluate's and
+  bench.report's own.
 - ``docs/results/benchmarks.json``: the figures of ``make bench`` (each benchmark's
   ``--json FILE``, collected from one folder) and the machine they were measured on.
 
@@ -22,9 +24,11 @@ ROOT = Path(__file__).resolve().parent.parent          # the checkout this bench
 EVALUATION = Path("docs/results/evaluation.json")
 BENCHMARKS = Path("docs/results/benchmarks.json")
 BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
-ROW_KEYS = ("system", "scenario", "fault", "seed", "fault_time_s", "detection_time_s",
+ROW_KEYS = ("study", "system", "scenario", "fault", "seed", "fault_time_s", "detection_time_s",
             "first_isolation_time_s", "isolation_time_s", "false_alarm", "activation",
-            "confirmed_dtcs")
+            "confirmed_dtcs", "wrong_dtcs", "draw")
+# the studies of plans/statistics.toml the per-system tables and the headline come from
+FAULT_FREE, DELAYS = "fault_free_ftp75", "delays"
 BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "complexity", "evaluate")
 
 
@@ -122,16 +126,51 @@ def _no_benchmarks() -> str:
     return f"*No benchmark figures in `{BENCHMARKS}`: run `make bench`, then `make docs`.*\n"
 
 
+def _paper_rows(rows: list[dict]) -> list[dict]:
+    return [r for r in rows if r["study"] in (FAULT_FREE, DELAYS)]
+
+
+def _studies_caption(rows: list[dict]) -> str:
+    ff = [r for r in rows if r["study"] == FAULT_FREE]
+    dl = [r for r in rows if r["study"] == DELAYS]
+    parts = []
+    if ff:
+        parts.append(f"fault-free FTP75, {_seeds(r['seed'] for r in ff)}")
+    if dl:
+        t = [r["fault_time_s"] for r in dl]
+        parts.append(f"each fault at a random time in {min(t):.0f}–{max(t):.0f} s of FTP75, "
+                     f"{_seeds(r['seed'] for r in dl)}, the run ending 600 s after it")
+    return "; ".join(parts)
+
+
 def evaluation_system(rows: list[dict] | None, system: int) -> str:
     from bench.evaluate import activation, system_table
     if rows is None:
         return _no_evaluation()
-    mine = [r for r in rows if r["system"] == system]
+    paper = _paper_rows(rows)
+    mine = [r for r in paper if r["system"] == system]
     if not mine:
         return f"*System {system} is not in `{EVALUATION}`.*\n"
-    lines = [f"From `{EVALUATION}`: {len(mine)} runs, {_seeds(r['seed'] for r in mine)}.", ""]
-    lines += system_table(rows, system) + ["", activation(rows, system) + "."]
+    lines = [f"From `{EVALUATION}`: {len(mine)} runs ({_studies_caption(mine)}). Delays are "
+             "from each run's fault time; the spec's column is for a fault at 400 s.", ""]
+    lines += system_table(paper, system) + ["", activation(paper, system) + "."]
     return "\n".join(lines) + "\n"
+
+
+def statistics(rows: list[dict] | None, section: str) -> str:
+    """A section of report.md (bench.report) without its heading or figures."""
+    from bench import report
+    if rows is None:
+        return _no_evaluation()
+    fn = {"rates": report.rates_section, "delays": report.delay_section,
+          "detectability": report.detectability_section, "mismatch": report.mismatch_section}[section]
+    lines = fn(rows)
+    if not lines:
+        return f"*No {section} study in `{EVALUATION}`.*\n"
+    body = lines[1:] if lines[0].startswith("## ") else lines
+    while body and not body[0]:
+        body = body[1:]
+    return "\n".join(body).rstrip() + "\n"
 
 
 def _ecu_p99(bench: dict | None, system: int) -> str:
@@ -142,29 +181,34 @@ def _ecu_p99(bench: dict | None, system: int) -> str:
 
 
 def headline(rows: list[dict] | None, bench: dict | None) -> str:
-    from bench.evaluate import system_summaries
-    lines = ["| system | fault-free runs with a false alarm | faults isolated to the end in "
-             "every run | median delay until isolated to the end, range over the faults | ECU cost per "
-             "tick, p99 |", "| --- | --- | --- | --- | --- |"]
+    from bench.report import distribution
+    from bench.stats import upper_bound
+    lines = ["| system | fault-free FTP75 runs with a false alarm | runs with a wrong DTC | "
+             "faults isolated in ≥ 90 % of runs | median isolation delay, range over the faults "
+             "| ECU cost per tick, p99 |", "| --- | --- | --- | --- | --- | --- |"]
     for system in (1, 2, 3):
-        s = system_summaries(rows or [], system)
-        if not s:
+        mine = [r for r in rows or [] if r["system"] == system]
+        if not mine:
             continue
-        free = [x for x in s if not x["fault"]]
-        faults = [x for x in s if x["fault"]]
-        fa = (f"{sum(x['false_alarms'] for x in free)}/{sum(x['runs'] for x in free)}"
-              if free else "–")
-        whole = sum(x["isolation_time_s"][0] == x["runs"] for x in faults)
-        meds = [x["isolation_time_s"][1] for x in faults if x["isolation_time_s"][1] is not None]
-        span = sorted({_g(min(meds)), _g(max(meds))}, key=float) if meds else []
-        delay = "–".join(span) + " s" if meds else "never"
-        lines.append(f"| {system} | {fa} | {whole}/{len(faults)} | {delay} | "
+        ff = [r for r in mine if r["study"] == FAULT_FREE]
+        k = sum(r["false_alarm"] for r in ff)
+        fa = f"{k}/{len(ff)} (≤ {100 * upper_bound(k, len(ff)):.1f} %)" if ff else "–"
+        w = sum(bool(r["wrong_dtcs"]) for r in mine)
+        wrong = f"{w}/{len(mine)} (≤ {100 * upper_bound(w, len(mine)):.1f} %)"
+        faults: dict[str, list[dict]] = {}
+        for r in mine:
+            if r["study"] == DELAYS:
+                faults.setdefault(r["fault"], []).append(r)
+        good = sum(distribution(g, "isolation_time_s")[0] >= 0.9 * len(g) for g in faults.values())
+        meds = [m for g in faults.values() if (m := distribution(g, "isolation_time_s")[1]) is not None]
+        delay = f"{_g(min(meds))}–{_g(max(meds))} s" if meds else "never"
+        lines.append(f"| {system} | {fa} | {wrong} | {good}/{len(faults)} | {delay} | "
                      f"{_ecu_p99(bench, system)} |")
     if rows is None:
         lines = [_no_evaluation().rstrip()]
     else:
-        lines += ["", f"FTP75, faults at 400 s, {_seeds(r['seed'] for r in rows)} "
-                  f"(`{EVALUATION}`)."]
+        lines += ["", f"{_studies_caption(rows)}; wrong DTCs over all {len(rows)} runs of the "
+                  f"evaluation (`{EVALUATION}`). Bounds: one-sided 95 % Clopper–Pearson."]
     if bench and "plant" in bench:
         p = bench["plant"]
         lines.append(f"The plant alone runs {p['cycle'].upper()} at {p['realtime_factor']:.0f}× "
@@ -242,6 +286,8 @@ def complexity(bench: dict | None) -> str:
 
 def renderers(rows: list[dict] | None, bench: dict | None) -> dict:
     out = {f"evaluation-system{n}": (lambda n=n: evaluation_system(rows, n)) for n in (1, 2, 3)}
+    out.update({f"statistics-{k}": (lambda k=k: statistics(rows, k))
+                for k in ("rates", "delays", "detectability", "mismatch")})
     out.update({"headline": lambda: headline(rows, bench),
                 "benchmarks": lambda: benchmarks(bench),
                 "complexity": lambda: complexity(bench)})
@@ -283,9 +329,11 @@ def run(root: Path | None = None, evaluation: Path | None = None,
         raise ValueError("--check writes nothing: leave out --evaluation and --benchmarks")
     if evaluation:
         src = evaluation / "report.json" if evaluation.is_dir() else evaluation
-        check_rows(_read_json(src), src)
+        rows = check_rows(_read_json(src), src)
         (root / EVALUATION).parent.mkdir(parents=True, exist_ok=True)
-        (root / EVALUATION).write_text(src.read_text())
+        kept = [{k: v for k, v in r.items() if k != "scenario_table"} for r in rows]   # draw says it
+        (root / EVALUATION).write_text("[\n" + ",\n".join(json.dumps(r, ensure_ascii=False)
+                                                         for r in kept) + "\n]\n")
         print(f"{EVALUATION}: copied from {src}")
     if benchmarks_dir:
         if not benchmarks_dir.is_dir():

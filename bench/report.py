@@ -78,7 +78,8 @@ def _draw(r: dict) -> str:
     return (", " + ", ".join(f"{k} {v}" for k, v in d.items())) if d else ""
 
 
-def delay_section(rows: list[dict], report_dir: Path) -> list[str]:
+def delay_section(rows: list[dict], report_dir: Path | None = None) -> list[str]:
+    """With ``report_dir``, also the CDF figures, written there."""
     faulty = [r for r in rows if r["fault"] is not None and "percent" not in r["draw"]]
     if not faulty:
         return []
@@ -98,6 +99,8 @@ def delay_section(rows: list[dict], report_dir: Path) -> list[str]:
         out.append(f"| {study} | {system} | {fault} | {n} | {nd / n:.0%} | "
                    f"{' / '.join(map(_s, d))} | {ni / n:.0%} | {' / '.join(map(_s, i))} |")
     out.append("")
+    if report_dir is None:
+        return out
     from bench.figures import plot_delay_cdfs
     for (study, system), rs in _by(faulty, "study", "system").items():
         if "magnitude" in rs[0]["draw"] and "index" not in rs[0]["draw"]:
@@ -110,7 +113,8 @@ def delay_section(rows: list[dict], report_dir: Path) -> list[str]:
     return out + [""]
 
 
-def detectability_section(rows: list[dict], report_dir: Path) -> list[str]:
+def detectability_section(rows: list[dict], report_dir: Path | None = None) -> list[str]:
+    """With ``report_dir``, also the figure, written there."""
     sweep = [r for r in rows if "magnitude" in r["draw"] and "index" not in r["draw"]]
     if not sweep:
         return []
@@ -134,6 +138,8 @@ def detectability_section(rows: list[dict], report_dir: Path) -> list[str]:
         out.append(f"- {study}, System {system}, {fault} ({pts[0][4]} runs each): isolated "
                    f"{cells}; smallest isolated in ≥ {ISOLATED_SHARE:.0%}: "
                    f"{smallest if smallest is not None else 'none of these'}")
+    if report_dir is None:
+        return out + [""]
     from bench.figures import plot_detectability
     name = "detectability.png"
     plot_detectability(curves, report_dir / name)
@@ -189,7 +195,7 @@ def write_report(rows: list[dict], failures: list[dict], report_dir: Path,
             f"Evaluation seeds: {_ranges(seeds)}. Calibration seeds (the thresholds' source): "
             f"{_ranges(calibration_seeds) or 'unknown'}; they do not overlap.", ""]
     if failures:
-        head += [f"**{len(failures)} runs failed** and are not in the figures:", ""]
+        head += [f"**{len(failures)} plant runs failed** and are not in the figures:", ""]
         head += [f"- {f['study']}, {f['scenario']} seed {f['seed']}, systems {f['systems']}: "
                  f"{f['error']}" for f in failures] + [""]
     md = (head + rates_section(rows) + delay_section(rows, report_dir)

@@ -17,6 +17,7 @@ import pytest
 
 from bench.evaluate import evaluate
 from bench.plan import PlanError, load_plan
+from bench.runner import run_job
 
 ROOT = Path(__file__).resolve().parent.parent
 PLAN = """
@@ -102,6 +103,7 @@ def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_
     q = _cli("--plan", str(plan), "--report", str(report))
     out, err = q.communicate(timeout=300)
     assert q.returncode == 0, err
+    assert "done, 0 failed" in err and "s left" in err          # the progress, piped
     for name, mtime in done_before.items():           # finished jobs were not run again
         assert (report / "rows" / name).stat().st_mtime_ns == mtime
     assert _rows(report) == rows
@@ -139,6 +141,27 @@ def test_the_same_rows_on_a_dask_cluster_that_loses_a_worker(local, tmp_path):
     assert not failures
     assert got == rows                                # nothing lost, nothing twice, the same
     assert len({(r["job"], r["system"]) for r in got}) == len(got)
+
+
+def _flaky(job, calibration):
+    """run_job, but every run of seed 2 fails (pickled by name into the pool's workers)."""
+    if job.scenario["seed"] == 2:
+        raise RuntimeError("the rig lost power")
+    return run_job(job, calibration)
+
+
+def test_a_failing_run_is_reported_and_run_again_next_time(local, tmp_path, monkeypatch):
+    import bench.runner
+    tmp, rows, _ = local
+    real = bench.runner.run_job
+    monkeypatch.setattr(bench.runner, "run_job", _flaky)     # the pool's workers fork after this
+    got, failures = evaluate(load_plan(tmp / "plan.toml"), tmp_path / "report")
+    assert len(failures) == 2 and all("the rig lost power" in f["error"] for f in failures)
+    assert got == [r for r in rows if r["seed"] != 2]
+    assert "2 plant runs failed" in (tmp_path / "report" / "report.md").read_text()
+    monkeypatch.setattr(bench.runner, "run_job", real)
+    again, failures = evaluate(load_plan(tmp / "plan.toml"), tmp_path / "report")
+    assert not failures and again == rows
 
 
 def test_calibration_seeds_are_refused_for_evaluation(tmp_path):
