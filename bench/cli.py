@@ -177,6 +177,10 @@ def _report(args) -> int:
     from bench.report import write_report
     rows_dir = args.dir / "rows"
     files = sorted(rows_dir.glob("*.json")) if rows_dir.is_dir() else []
+    plan_jobs = args.dir / "jobs.json"
+    if plan_jobs.is_file():                  # only the jobs of the last evaluation there
+        ids = set(json.loads(plan_jobs.read_text()))
+        files = [f for f in files if f.stem in ids]
     if not files:
         raise ValueError(f"{rows_dir}: no rows (run truck-bench evaluate --report {args.dir})")
     rows = []

@@ -83,6 +83,8 @@ def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
     if reserved:
         raise PlanError(f"seeds {sorted(reserved)} are the calibration's; evaluate on others")
     report_dir.mkdir(parents=True, exist_ok=True)
+    # the jobs of this evaluation: rows/ may also hold those of an earlier plan
+    (report_dir / "jobs.json").write_text(json.dumps([j.id for j in jobs]) + "\n")
 
     def figures(job, traces):
         for system, tr in traces.items():
