@@ -267,6 +267,13 @@ def benchmarks(bench: dict | None) -> str:
                         f"path, {_median_of(ev['repeat'])}; 100 FTP75 seeds on {ev['workers']} "
                         f"workers: {w['projected_100_seeds_min']:.1f} min projected | "
                         f"{ev['targets']['projected_100_seeds_min']} |")
+        sp = ev["parts_s"]
+        rows.append(f"| where a shared job's time goes, {ev['seconds']:.0f} s of FTP75 "
+                    f"(`bench_evaluate.py`) | plant {sp['plant']:.2f} s "
+                    f"({ev['plant_realtime_factor']:.0f}× real time), decoding its frames "
+                    f"{sp['decode']:.2f} s, diagnosis System 1 {sp['diagnose_system1']:.2f} s, "
+                    f"System 2 {sp['diagnose_system2']:.2f} s, System 3 "
+                    f"{sp['diagnose_system3']:.2f} s | plant {ev['targets']['plant_realtime_factor']} |")
     return "\n".join([f"Machine: {_machine(bench)}.", ""] + rows) + "\n"
 
 

@@ -6,7 +6,10 @@ for each way the evaluation has run them, measured in the same run on the same p
 - ``batch``: each system its own plant run, the run's frames packed and unpacked at once
   (bench.loop.run_shared with one system);
 - ``shared_2_3``: Systems 2 and 3 on one plant run, System 1 on another;
-- ``shared``: all three on one plant run (System 1's other w_gb noise measured again).
+- ``shared``: all three on one plant run (System 1's other w_gb noise measured again);
+
+and where a shared job's time goes: the plant, decoding its frames once, each system's
+diagnosis.
 
 Prints the median of --repeat runs of each, its speed-up over ``bus``, and the projected
 wall time of 100 fault-free FTP75 seeds on --workers processes. Target: 100 x 3 runs in
@@ -21,10 +24,13 @@ import time
 from pathlib import Path
 
 from bench.docs import write_figures
-from bench.loop import run_loop, run_shared
+from bench.loop import decode_run, run_loop, run_shared
 from bench.scenarios import SYSTEM_NOISE
+from ecu_diag.calibration import load_calibration
+from ecu_diag.ecu import Ecu
 from plant_sim.scenario import build
 from plant_sim.simulator import Simulator
+from truckbus.dbc import load_database
 
 FTP75_S = 1877.0
 TARGET_S = 600.0
@@ -53,11 +59,25 @@ def ways(seconds: float, seed: int) -> dict:
     def shared():
         run_shared(_scenario(seconds, 2, seed), [1, 2, 3], None, noise)
 
-    def plant():
-        Simulator(_scenario(seconds, 2, seed)).run()
+    return {"bus": bus, "batch": batch, "shared_2_3": shared_2_3, "shared": shared}
 
-    return {"bus": bus, "batch": batch, "shared_2_3": shared_2_3, "shared": shared,
-            "plant_alone": plant}
+
+def parts(seconds: float, seed: int) -> dict[str, float]:
+    """Where a shared job's time goes: the plant, one decode of its frames, each system's
+    diagnosis of the decoded ticks."""
+    db, cal = load_database(), load_calibration()
+    t0 = time.perf_counter()
+    run = Simulator(_scenario(seconds, 2, seed)).run()
+    t1 = time.perf_counter()
+    com, ticks = decode_run(run)
+    out = {"plant": t1 - t0, "decode": time.perf_counter() - t1}
+    for s in (1, 2, 3):
+        ecu = Ecu(db, cal, s, com=com)
+        t0 = time.perf_counter()
+        for t in ticks:
+            ecu.diagnose(t)
+        out[f"diagnose_system{s}"] = time.perf_counter() - t0
+    return out
 
 
 def main() -> None:
@@ -73,6 +93,8 @@ def main() -> None:
             t0 = time.perf_counter()
             fn()
             walls.setdefault(name, []).append(time.perf_counter() - t0)
+        for name, wall in parts(args.seconds, seed=i + 1).items():
+            walls.setdefault(name, []).append(wall)
         print(f"repeat {i + 1}: " + ", ".join(f"{k} {v[-1]:.2f} s" for k, v in walls.items()),
               flush=True)
     med = {k: statistics.median(v) for k, v in walls.items()}
@@ -86,12 +108,14 @@ def main() -> None:
         print(f"{name:>10}: {med[name]:.2f} s a seed of {args.seconds:.0f} s, "
               f"{rows[name]['speedup']:.2f}x the bus path; 100 FTP75 seeds x 3 systems on "
               f"{args.workers} workers: {projected / 60:.1f} min (target <= {TARGET_S / 60:.0f} min)")
-    rt = args.seconds / med["plant_alone"]
-    print(f"plant alone: {med['plant_alone']:.2f} s, {rt:.0f}x real time (target >= 1000x)")
+    rt = args.seconds / med["plant"]
+    split = {k: round(med[k], 3) for k in ("plant", "decode", "diagnose_system1",
+                                           "diagnose_system2", "diagnose_system3")}
+    print("a shared job: " + ", ".join(f"{k} {v:.2f} s" for k, v in split.items()))
+    print(f"plant alone: {med['plant']:.2f} s, {rt:.0f}x real time (target >= 1000x)")
     write_figures(args.json, "evaluate", {
         "seconds": args.seconds, "repeat": args.repeat, "workers": args.workers,
-        "ways": rows, "plant_alone_s": round(med["plant_alone"], 3),
-        "plant_realtime_factor": round(rt, 1),
+        "ways": rows, "parts_s": split, "plant_realtime_factor": round(rt, 1),
         "targets": {"projected_100_seeds_min": "<= 10 min", "plant_realtime_factor": ">= 1000x"}})
 
 
