@@ -128,7 +128,6 @@ def _vehicle_overrides(items: list[str]) -> dict:
 
 
 def _evaluate(args) -> int:
-    import shutil as sh
     from bench.evaluate import evaluate
     from bench.plan import EVALUATION_SEEDS, load_plan, simple_study
     from plant_sim.progress import ProgressBar
@@ -146,14 +145,16 @@ def _evaluate(args) -> int:
         seeds = tuple(args.seeds) if args.seeds else EVALUATION_SEEDS
         studies = [simple_study(args.systems, args.scenarios, seeds,
                                 _vehicle_overrides(args.vehicle))]
-    if args.restart and (args.report / "rows").is_dir():
-        sh.rmtree(args.report / "rows")
     try:
         bar = ProgressBar("plant runs", piped_lines=True)
         rows, failures = evaluate(studies, args.report, bar, args.workers, args.calibration,
-                                  args.scheduler)
+                                  args.scheduler, args.restart)
     except KeyboardInterrupt:
-        kept = len(list((args.report / "rows").glob("*.json")))
+        try:
+            ids = json.loads((args.report / "jobs.json").read_text())["jobs"]
+        except (OSError, ValueError, KeyError):
+            ids = []
+        kept = sum((args.report / "rows" / f"{i}.json").is_file() for i in ids)
         print(f"{sys.argv[0].rsplit('/', 1)[-1]}: interrupted; the rows of {kept} finished "
               f"plant runs are kept in {args.report}/rows: run the same command to resume",
               file=sys.stderr)
@@ -173,30 +174,27 @@ def _evaluate(args) -> int:
 def _report(args) -> int:
     """report.md again from the rows in DIR/rows: also of an evaluation that is still
     running or was stopped (its report then covers the runs done so far)."""
-    from bench.evaluate import calibration_seeds
     from bench.report import write_report
-    rows_dir = args.dir / "rows"
-    files = sorted(rows_dir.glob("*.json")) if rows_dir.is_dir() else []
-    plan_jobs = args.dir / "jobs.json"
-    if plan_jobs.is_file():                  # only the jobs of the last evaluation there
-        ids = set(json.loads(plan_jobs.read_text()))
-        files = [f for f in files if f.stem in ids]
-    if not files:
-        raise ValueError(f"{rows_dir}: no rows (run truck-bench evaluate --report {args.dir})")
-    rows = []
-    for f in files:
-        try:
-            rows += json.loads(f.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{f}: not a rows file: {exc}") from None
-    order = {"fault_free_ftp75": 0}
-    rows.sort(key=lambda r: (order.get(r["study"], 1), r["study"], r["scenario"], r["seed"],
-                             r["system"]))
+    rows_dir, meta_path = args.dir / "rows", args.dir / "jobs.json"
+    if not meta_path.is_file():
+        raise ValueError(f"{meta_path}: no such file (run truck-bench evaluate --report {args.dir})")
+    try:
+        meta = json.loads(meta_path.read_text())
+        rows = []
+        for job in meta["jobs"]:                     # in the evaluation's order
+            f = rows_dir / f"{job}.json"
+            if f.is_file():
+                rows += json.loads(f.read_text())
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise ValueError(f"{args.dir}: not an evaluation folder: {exc}") from None
+    if not rows:
+        raise ValueError(f"{rows_dir}: no rows yet")
     failures_path = args.dir / "failures.json"
     failures = json.loads(failures_path.read_text()) if failures_path.is_file() else []
     (args.dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
-    write_report(rows, failures, args.dir, calibration_seeds(None))
-    print(f"{len(rows)} rows from {len(files)} jobs: written {args.dir}/report.json and report.md")
+    write_report(rows, failures, args.dir, meta["calibration_seeds"])
+    print(f"{len(rows)} rows of {len({r['job'] for r in rows})} of {len(meta['jobs'])} plant "
+          f"runs: written {args.dir}/report.json and report.md")
     return 0
 
 

@@ -138,8 +138,8 @@ def _studies_caption(rows: list[dict]) -> str:
         parts.append(f"fault-free FTP75, {_seeds(r['seed'] for r in ff)}")
     if dl:
         t = [r["fault_time_s"] for r in dl]
-        parts.append(f"each fault at a random time in {min(t):.0f}–{max(t):.0f} s of FTP75, "
-                     f"{_seeds(r['seed'] for r in dl)}, the run ending 600 s after it")
+        parts.append(f"each fault at a random time in {min(t):.0f}–{max(t):.0f} s, "
+                     f"{_seeds(r['seed'] for r in dl)}")
     return "; ".join(parts)
 
 
@@ -201,8 +201,12 @@ def headline(rows: list[dict] | None, bench: dict | None) -> str:
                 faults.setdefault(r["fault"], []).append(r)
         good = sum(distribution(g, "isolation_time_s")[0] >= 0.9 * len(g) for g in faults.values())
         meds = [m for g in faults.values() if (m := distribution(g, "isolation_time_s")[1]) is not None]
-        delay = f"{_g(min(meds))}–{_g(max(meds))} s" if meds else "never"
-        lines.append(f"| {system} | {fa} | {wrong} | {good}/{len(faults)} | {delay} | "
+        delay = f"{_g(min(meds))}–{_g(max(meds))} s" if meds else ("never" if faults else "–")
+        if not faults:
+            good_cell = "–"
+        else:
+            good_cell = f"{good}/{len(faults)}"
+        lines.append(f"| {system} | {fa} | {wrong} | {good_cell} | {delay} | "
                      f"{_ecu_p99(bench, system)} |")
     if rows is None:
         lines = [_no_evaluation().rstrip()]

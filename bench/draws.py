@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plant_sim.cycles import load_cycle
+from plant_sim.cycles import CycleError, load_cycle
+from plant_sim.scenario import fault_names
 from plant_sim.params import load_parameter_file
 
 DEFAULT = Path(__file__).resolve().parent / "data" / "envelope.toml"
@@ -59,8 +60,20 @@ def load_envelope(path: Path | None = None) -> Envelope:
         share = float(faults.pop("share"))
         start = _pair(f"{path}: faults.start_fraction", faults.pop("start_fraction"))
         cycles = raw["cycles"]
+        if not isinstance(cycles, list) or not cycles or not all(isinstance(c, str) for c in cycles):
+            raise EnvelopeError(f"{path}: cycles: expected a non-empty array of cycle names or files")
         for c in cycles:
-            load_cycle(c, path.parent)
+            try:
+                load_cycle(c, path.parent)
+            except CycleError as exc:
+                raise EnvelopeError(f"{path}: cycles: {exc}") from None
+        if not faults:
+            raise EnvelopeError(f"{path}: faults: expected fault = [lo, hi] for at least one fault")
+        known = set(fault_names())
+        for f in faults:
+            if f not in known:
+                raise EnvelopeError(f"{path}: faults.{f}: unknown fault; expected one of "
+                                    f"{', '.join(sorted(known))}")
         params = load_parameter_file()
         for key in raw["mismatch_percent"]:
             sec, _, name = key.partition(".")

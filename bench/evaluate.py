@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -69,22 +70,53 @@ def summarize(tr: Trace, sc: Scenario, system: int) -> dict:
             "confirmed_dtcs": confirmed, "wrong_dtcs": wrong}
 
 
+def code_digest() -> str:
+    """A digest of everything a run's result depends on besides its job: the source and
+    data files of the four packages and the DBC. Rows computed by other code are not
+    resumed."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha1()
+    for pkg in ("truckbus", "plant_sim", "ecu_diag", "bench", "dbc"):
+        for f in sorted((root / pkg).rglob("*")):
+            if f.suffix in (".py", ".toml", ".csv", ".dbc") and "__pycache__" not in f.parts:
+                h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
 def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
-             calibration: Path | None = None, scheduler: str | None = None) -> tuple[list, list]:
-    """Run the studies' jobs (resuming from ``report_dir/rows``) and write report.json,
-    report.md and the figures. Returns (rows, failures)."""
+             calibration: Path | None = None, scheduler: str | None = None,
+             restart: bool = False) -> tuple[list, list]:
+    """Run the studies' jobs (resuming from ``report_dir/rows`` unless ``restart``) and
+    write report.json, report.md and the figures. Returns (rows, failures)."""
     from bench.figures import plot_trace
     from bench.report import write_report
     cal = load_calibration(calibration)           # a bad file fails here, before any run
-    digest = hashlib.sha1(json.dumps(cal, sort_keys=True, default=str).encode()).hexdigest()
-    jobs = [j for st in studies for j in expand(st, digest)]
+    digest = hashlib.sha1((json.dumps(cal, sort_keys=True, default=str) + code_digest())
+                          .encode()).hexdigest()
+    jobs = []
+    for st in studies:
+        mine = expand(st, digest)
+        if not mine:
+            raise PlanError(f"study {st.name!r}: no runs (no scenario with a fault of its "
+                            "systems, or none for its magnitudes)")
+        jobs += mine
+    seen: dict[str, object] = {}
+    for j in jobs:
+        if j.id in seen:
+            raise PlanError(f"study {j.study!r}: {j.scenario.get('name')} seed "
+                            f"{j.scenario.get('seed')} ({j.draw or 'as written'}) is planned twice")
+        seen[j.id] = j
     check_jobs(jobs)                              # a bad scenario fails before any run
-    reserved = set(calibration_seeds(calibration)) & {j.scenario["seed"] for j in jobs}
+    seeds = calibration_seeds(calibration)
+    reserved = set(seeds) & {j.scenario["seed"] for j in jobs}
     if reserved:
         raise PlanError(f"seeds {sorted(reserved)} are the calibration's; evaluate on others")
+    if restart and (report_dir / "rows").is_dir():
+        shutil.rmtree(report_dir / "rows")
     report_dir.mkdir(parents=True, exist_ok=True)
-    # the jobs of this evaluation: rows/ may also hold those of an earlier plan
-    (report_dir / "jobs.json").write_text(json.dumps([j.id for j in jobs]) + "\n")
+    # the jobs of this evaluation, in order (rows/ may also hold an earlier plan's)
+    (report_dir / "jobs.json").write_text(json.dumps({"jobs": [j.id for j in jobs],
+                                                      "calibration_seeds": seeds}) + "\n")
 
     def figures(job, traces):
         for system, tr in traces.items():
@@ -94,7 +126,7 @@ def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
     rows, failures = execute(jobs, report_dir, cal, workers, scheduler, bar, figures)
     (report_dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
     (report_dir / "failures.json").write_text(json.dumps(failures, indent=1) + "\n")
-    write_report(rows, failures, report_dir, calibration_seeds(calibration))
+    write_report(rows, failures, report_dir, seeds)
     return rows, failures
 
 

@@ -2,7 +2,7 @@
 and decoded, then the ECU. ``run_loop`` sends them over a python-can virtual bus one by
 one; ``run_shared`` packs a whole run's frames at once and hands the ticks to every
 system that shares the run. Both return the ECU's per-tick outputs as arrays, the same
-for the same run (tests/test_fast_path.py)."""
+for the same run (tests/test_batch_codec.py)."""
 
 from __future__ import annotations
 

@@ -218,13 +218,22 @@ def load_plan(path: Path) -> list[Study]:
         names.add(name)
         w = f"{path}: study {name!r}"
         systems = s.get("systems")
-        if not isinstance(systems, list) or not systems or not set(systems) <= {1, 2, 3}:
+        if (not isinstance(systems, list) or not systems
+                or not all(x in (1, 2, 3) and not isinstance(x, bool) for x in systems)):
             raise PlanError(f"{w}.systems: expected an array of 1, 2, 3, got {systems!r}")
         if sum(k in s for k in VARIATIONS) > 1:
             raise PlanError(f"{w}: give at most one of {', '.join(VARIATIONS)}")
-        st = Study(name, [int(x) for x in systems], [], [], figures=bool(s.get("figures", True)))
+        if not isinstance(s.get("figures", True), bool):
+            raise PlanError(f"{w}.figures: expected true or false, got {s['figures']!r}")
+        if ("draws" in s) != ("envelope" in s):
+            raise PlanError(f"{w}: envelope and draws go together")
+        st = Study(name, [int(x) for x in systems], [], [], figures=s.get("figures", True))
         if "envelope" in s:
+            if not isinstance(s["envelope"], str):
+                raise PlanError(f"{w}.envelope: expected the path of an envelope file")
             st.envelope = path.parent / s["envelope"]
+            if not st.envelope.is_file():
+                raise PlanError(f"{w}.envelope: {st.envelope}: no such file")
             draws = s.get("draws")
             if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
                 raise PlanError(f"{w}.draws: expected a whole number >= 1, got {draws!r}")
@@ -259,6 +268,13 @@ def load_plan(path: Path) -> list[Study]:
                 raise PlanError(f"{w}.magnitudes: expected a table of fault = [magnitudes]")
             st.magnitudes = {f: _number_list(f"{w}.magnitudes.{f}", v)
                              for f, v in s["magnitudes"].items()}
+            faults = {sc_fault(p) for p in st.scenarios}
+            for f, v in st.magnitudes.items():
+                if f not in faults:
+                    raise PlanError(f"{w}.magnitudes.{f}: no scenario of the study has this "
+                                    f"fault (they have: {', '.join(sorted(x for x in faults if x))})")
+                if len(set(v)) != len(v):
+                    raise PlanError(f"{w}.magnitudes.{f}: a magnitude is given twice")
         if "mismatch_percent" in s:
             m = s["mismatch_percent"]
             if not isinstance(m, dict) or not m:
@@ -273,8 +289,20 @@ def load_plan(path: Path) -> list[Study]:
                     raise PlanError(f"{w}.mismatch_percent.{key}: not a numeric truck "
                                     "parameter (section.name)") from None
                 st.mismatch_percent[key] = _number_list(f"{w}.mismatch_percent.{key}", v)
+                if len(set(v)) != len(v) or 0 in v:
+                    raise PlanError(f"{w}.mismatch_percent.{key}: expected distinct non-zero "
+                                    "percentages (the nominal plant is the fault-free study)")
         studies.append(st)
     return studies
+
+
+def sc_fault(path: Path) -> str | None:
+    """The fault of a scenario file (None: fault-free); PlanError if it is malformed."""
+    try:
+        sc = load_scenario(path)
+    except ScenarioError as exc:
+        raise PlanError(str(exc)) from None
+    return sc.faults[0].name if sc.faults else None
 
 
 def check_jobs(jobs: list[Job]) -> None:

@@ -8,9 +8,8 @@ writes it again from a report folder's rows without running anything.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-
-import numpy as np
 
 from bench.evaluate import activation, system_table
 from bench.stats import upper_bound
@@ -24,7 +23,7 @@ def _rate(k: int, n: int) -> str:
 
 
 def _s(x) -> str:
-    return f"{x:.2f} s" if x is not None else "-"
+    return f"{x:.2f} s" if x is not None else "never"
 
 
 def delays(rows: list[dict], key: str) -> list[float]:
@@ -32,11 +31,20 @@ def delays(rows: list[dict], key: str) -> list[float]:
     return sorted(r[key] - r["fault_time_s"] for r in rows if r[key] is not None)
 
 
+def _rank(d: list[float], q: float) -> float:
+    """The nearest-rank q-quantile of sorted ``d`` (no interpolation: inf stays inf)."""
+    return d[max(0, math.ceil(q * len(d)) - 1)]
+
+
 def distribution(rows: list[dict], key: str) -> tuple[int, float | None, float | None, float | None]:
+    """(runs that reached ``key``, median, 90th percentile, worst) of the delay over all
+    runs, a run that never got there counting as an infinite delay (None: inf)."""
     d = delays(rows, key)
-    if not d:
+    full = d + [math.inf] * (len(rows) - len(d))
+    if not full:
         return 0, None, None, None
-    return len(d), float(np.median(d)), float(np.quantile(d, 0.9)), d[-1]
+    out = [_rank(full, 0.5), _rank(full, 0.9), full[-1]]
+    return len(d), *(None if math.isinf(x) else x for x in out)
 
 
 def fault_size(fault: str, magnitude: float) -> float:
@@ -86,7 +94,8 @@ def delay_section(rows: list[dict], report_dir: Path | None = None) -> list[str]
     out = ["## Detection and isolation delays", "",
            "Per study, system and fault, over its runs: the share detected and isolated (the "
            "candidate set is the true fault from then to the end of the run), and the delay "
-           "after the fault: median, 90th percentile and worst.", "",
+           "after the fault over all its runs (nearest rank; 'never' where the runs that "
+           "never got there decide it): median, 90th percentile and worst.", "",
            "| study | system | fault | runs | detected | detection delay (median / p90 / worst) "
            "| isolated | isolation delay (median / p90 / worst) |",
            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -119,9 +128,11 @@ def detectability_section(rows: list[dict], report_dir: Path | None = None) -> l
     if not sweep:
         return []
     out = ["## Detectability and isolability over fault magnitude", "",
-           f"Share of runs isolated (to the end of the run) at each magnitude; the smallest "
-           f"fault isolated in at least {ISOLATED_SHARE:.0%} of the runs at that magnitude and "
-           "at every larger one. Size: |1 - factor| of a parameter fault, |offset| of a sensor.", ""]
+           f"Share of runs detected / isolated (to the end of the run) at each magnitude; the "
+           f"smallest fault isolated in at least {ISOLATED_SHARE:.0%} of the runs at that "
+           "magnitude and at every larger one (with n runs a magnitude that needs "
+           f"⌈{ISOLATED_SHARE:g} n⌉ of them). Size: |1 - factor| of a parameter fault, "
+           "|offset| of a sensor.", ""]
     curves = {}
     for (study, system, fault), rs in _by(sweep, "study", "system", "fault").items():
         by_m = _by(rs, "fault_magnitude")
@@ -134,10 +145,11 @@ def detectability_section(rows: list[dict], report_dir: Path | None = None) -> l
                 break
             smallest = m
         curves[(study, system, fault)] = pts
-        cells = ", ".join(f"{m:g}: {iso:.0%}" for _, m, iso, _, _ in sorted(pts))
-        out.append(f"- {study}, System {system}, {fault} ({pts[0][4]} runs each): isolated "
-                   f"{cells}; smallest isolated in ≥ {ISOLATED_SHARE:.0%}: "
-                   f"{smallest if smallest is not None else 'none of these'}")
+        cells = ", ".join(f"{m:g}: {det:.0%} / {iso:.0%}" for _, m, iso, det, _ in sorted(pts))
+        n = pts[0][4]
+        out.append(f"- {study}, System {system}, {fault} ({n} run{'s' if n != 1 else ''} "
+                   f"each): detected / isolated {cells}; smallest isolated in ≥ "
+                   f"{ISOLATED_SHARE:.0%}: {smallest if smallest is not None else 'none of these'}")
     if report_dir is None:
         return out + [""]
     from bench.figures import plot_detectability
@@ -164,12 +176,13 @@ def mismatch_section(rows: list[dict]) -> list[str]:
                           for p, g in sorted(by_p.items()))
         tol = []
         for side in (-1, 1):
-            ok = 0.0
-            for p in sorted((p for p in by_p if p * side > 0), key=abs):
+            tried = sorted((p for p in by_p if p * side > 0), key=abs)
+            ok = None
+            for p in tried:
                 if any(r["false_alarm"] for r in by_p[p]):
                     break
                 ok = p
-            tol.append(f"{ok:+g} %")
+            tol.append("not tried" if not tried else ("none" if ok is None else f"{ok:+g} %"))
         out.append(f"| {study} | {system} | {key} | {cells} | {' / '.join(tol)} |")
     return out + [""]
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import tempfile
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -32,6 +33,8 @@ def run_job(job: Job, calibration: dict) -> dict:
 
 
 def _write_atomic(path: Path, text: str) -> None:
+    """``text`` into ``path`` whole or not at all, also across a power loss: a temporary
+    file, fsynced, renamed, and the folder fsynced."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as f:
@@ -42,6 +45,11 @@ def _write_atomic(path: Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    folder = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(folder)
+    finally:
+        os.close(folder)
 
 
 def done_rows(rows_dir: Path, jobs: list[Job]) -> dict[str, list[dict]]:
@@ -52,7 +60,7 @@ def done_rows(rows_dir: Path, jobs: list[Job]) -> dict[str, list[dict]]:
         if p.is_file():
             try:
                 out[j.id] = json.loads(p.read_text())
-            except json.JSONDecodeError:      # cannot happen with atomic writes; rerun it
+            except (json.JSONDecodeError, UnicodeDecodeError):   # not ours: run it again
                 p.unlink()
     return out
 
@@ -88,18 +96,24 @@ def execute(jobs: list[Job], report_dir: Path, calibration: dict, workers: int =
     have = done_rows(rows_dir, jobs)
     todo = [j for j in jobs if j.id not in have]
     progress = Progress(len(jobs), len(have), bar)
-    failures = []
+    failures: list[dict] = []
+    _write_atomic(report_dir / "failures.json", "[]\n")
 
     def finished(job: Job, result: dict | None, error: str | None) -> None:
         if error is not None:
             failures.append({"job": job.id, "study": job.study, "scenario": job.scenario.get("name"),
                              "seed": job.scenario.get("seed"), "systems": job.systems, "error": error})
+            _write_atomic(report_dir / "failures.json", json.dumps(failures, indent=1) + "\n")
             progress.step(False)
             return
+        if result["traces"] and on_traces:    # before the rows: a resumed job draws them again
+            try:
+                on_traces(job, result["traces"])
+            except Exception as exc:          # a figure lost is no reason to lose the run
+                print(f"figures of {job.scenario.get('name')} seed {job.scenario.get('seed')}: "
+                      f"{type(exc).__name__}: {exc}", file=sys.stderr)
         _write_atomic(rows_dir / f"{job.id}.json", json.dumps(result["rows"], indent=1) + "\n")
         have[job.id] = result["rows"]
-        if result["traces"] and on_traces:
-            on_traces(job, result["traces"])
         progress.step(True)
 
     if todo and scheduler:
@@ -111,33 +125,40 @@ def execute(jobs: list[Job], report_dir: Path, calibration: dict, workers: int =
 
 
 def _on_pool(todo: list[Job], calibration: dict, workers: int, finished) -> None:
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(run_job, j, calibration): j for j in todo}
-        try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    job = pending.pop(f)
-                    exc = f.exception()
-                    finished(job, None if exc else f.result(),
-                             f"{type(exc).__name__}: {exc}" if exc else None)
-        except BaseException:
-            for f in pending:
-                f.cancel()
-            raise
+    pool = ProcessPoolExecutor(max_workers=workers)
+    pending = {pool.submit(run_job, j, calibration): j for j in todo}
+    try:
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                job = pending.pop(f)
+                exc = f.exception()
+                finished(job, None if exc else f.result(),
+                         f"{type(exc).__name__}: {exc}" if exc else None)
+    except BaseException:                     # Ctrl-C: keep what is done, wait for nothing
+        processes = list((pool._processes or {}).values())   # noqa: SLF001 - no public handle
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            p.terminate()
+        raise
+    pool.shutdown()
 
 
 def _on_dask(todo: list[Job], calibration: dict, scheduler: str, finished) -> None:
+    """A worker that dies takes its jobs to another (the scheduler's allowed failures); a
+    job that raises is not run again, since it would raise again."""
     from distributed import Client, as_completed
     with Client(scheduler, timeout="20s") as client:
         cal = client.scatter(calibration, broadcast=True)
-        futures = {client.submit(run_job, j, cal, key=f"truck-job-{j.id}", retries=2): j
+        futures = {client.submit(run_job, j, cal, key=f"truck-job-{j.id}", retries=0): j
                    for j in todo}
         try:
             for f in as_completed(futures):
                 job = futures[f]
                 if f.status == "finished":
                     finished(job, f.result(), None)
+                elif f.status == "cancelled":
+                    finished(job, None, "cancelled on the cluster")
                 else:
                     exc = f.exception()
                     finished(job, None, f"{type(exc).__name__}: {exc}")

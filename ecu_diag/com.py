@@ -21,6 +21,8 @@ TICK_MOD = 1 << 20
 
 def _getter(keys: list[str]):
     """keys -> a function of a dict giving their values as a tuple, in order."""
+    if not keys:
+        return lambda d: ()
     get = operator.itemgetter(*keys)
     return get if len(keys) > 1 else (lambda d: (get(d),))
 

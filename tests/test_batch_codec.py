@@ -141,3 +141,13 @@ def test_noise_on_a_sensor_the_plant_reads_needs_a_run_of_its_own():
     run = Simulator(build("a", {"cycle": "ftp75", "duration_s": 2.0})).run()
     with pytest.raises(ValueError, match="w_ice"):
         with_noise(run, {"w_ice": {"additive_power": 0.1}})
+
+
+def test_a_value_that_is_not_a_number_is_refused_as_cantools_refuses_it():
+    m = messages_from(DB, PLANT)[0]
+    values = {s.name: np.zeros(3) for s in m.signals}
+    values["w_ice"] = np.array([1.0, np.nan, 2.0])
+    with pytest.raises(ValueError):
+        Encoder([m]).encode(m, {k: v[1] for k, v in values.items()}, 0)
+    with pytest.raises(BatchCodecError, match=r"PLANT_SPEED_A\.w_ice: nan at frame 1"):
+        BatchCodec(m).encode(values, np.arange(3))

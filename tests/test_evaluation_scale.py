@@ -182,6 +182,15 @@ def test_calibration_seeds_are_refused_for_evaluation(tmp_path):
     ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
      "magnitudes = {f_em_ki = [0.5]}\nfault_time_s = [1, 2]\n", "give at most one of"),
     ("[[study]]\nname = 'a'\nsytems = [1]\n", "study[0].sytems: unknown key"),
+    ("[[study]]\nname = 'a'\nsystems = [[1]]\n", "study 'a'.systems"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nenvelope = 5\ndraws = 2\n", "study 'a'.envelope"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\ndraws = 2\n", "envelope and draws go together"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
+     "figures = 'yes'\n", "study 'a'.figures"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
+     "magnitudes = {f_em_kj = [0.5]}\n", "magnitudes.f_em_kj: no scenario of the study"),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc', 'sc/ff.toml']\n"
+     "seeds = {first = 1, count = 1}\n", "is planned twice"),
 ])
 def test_a_bad_plan_gets_one_line_naming_the_key(tmp_path, text, where):
     _plan(tmp_path)
@@ -190,3 +199,27 @@ def test_a_bad_plan_gets_one_line_naming_the_key(tmp_path, text, where):
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2
     assert err.count("\n") == 1 and where in err and "Traceback" not in err
+
+
+def test_restart_with_a_bad_plan_keeps_the_rows(local, tmp_path):
+    tmp, _, _ = local
+    report = tmp / "report"
+    before = sorted(p.name for p in (report / "rows").glob("*.json"))
+    bad = tmp_path / "bad.toml"
+    bad.write_text((tmp / "plan.toml").read_text().replace('"sc"', '"nowhere"'))
+    p = _cli("--plan", str(bad), "--report", str(report), "--restart")
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "nowhere" in err
+    assert sorted(p.name for p in (report / "rows").glob("*.json")) == before
+
+
+def test_report_rebuilds_the_report_from_the_rows(local):
+    tmp, rows, _ = local
+    report = tmp / "report"
+    (report / "report.json").unlink()
+    p = subprocess.run([sys.executable, "-m", "bench.cli", "report", str(report)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert _rows(report) == rows
+    md = (report / "report.md").read_text()
+    assert "## False alarms and wrong DTCs" in md and "## Detection and isolation delays" in md

@@ -63,7 +63,12 @@ class BatchCodec:
                 raw = np.asarray(counter, dtype=np.int64)
             else:
                 lo, hi = self.limits[s.name]
-                x = np.clip(np.asarray(values[s.name], dtype=float), lo, hi)   # sensor saturates
+                x = np.asarray(values[s.name], dtype=float)
+                if not np.isfinite(x).all():          # cantools refuses them too
+                    i = int(np.flatnonzero(~np.isfinite(x))[0])
+                    raise BatchCodecError(f"{self.message.name}.{s.name}: {x[i]} at frame {i} "
+                                          "is not a number a frame can carry")
+                x = np.clip(x, lo, hi)                # the sensor saturates
                 c = s.conversion
                 raw = np.rint((x - c.offset) / c.scale).astype(np.int64)      # round half to even
             mask = np.uint64((1 << s.length) - 1)
