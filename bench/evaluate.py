@@ -139,10 +139,6 @@ def calibration_seeds(path: Path | None) -> list[int]:
     return sorted({int(x) for m in re.findall(r"seeds ([0-9, ]+)\)", text) for x in m.split(",")})
 
 
-def _median(xs):
-    xs = [x for x in xs if x is not None]
-    return float(np.median(xs)) if xs else None
-
 
 DELAYS = ("detection_time_s", "first_isolation_time_s", "isolation_time_s")
 TABLE_HEADER = ["| scenario | false alarm (95 % upper bound) | detected | median detection delay | "
@@ -153,13 +149,14 @@ TABLE_HEADER = ["| scenario | false alarm (95 % upper bound) | detected | median
 
 def scenario_summary(rs: list[dict]) -> dict:
     """All seeds of one (system, scenario): runs, false alarms, and for each of DELAYS the
-    number of runs that reached it and the median delay after the fault (None: none did)."""
+    number of runs that reached it and the median delay after the fault over all runs
+    (bench.report.distribution: None when the runs that never got there decide it)."""
+    from bench.report import distribution
     out = {"scenario": rs[0]["scenario"], "fault": rs[0]["fault"], "runs": len(rs),
            "false_alarms": sum(r["false_alarm"] for r in rs),
            "confirmed_dtcs": sorted({c["dtc"] for r in rs for c in r["confirmed_dtcs"]})}
     for key in DELAYS:
-        d = [r[key] - r["fault_time_s"] if r[key] is not None else None for r in rs]
-        out[key] = (sum(x is not None for x in d), _median(d))
+        out[key] = distribution(rs, key)[:2] if rs[0]["fault"] else (0, None)
     return out
 
 
@@ -175,7 +172,7 @@ def table_row(system: int, s: dict) -> str:
         cells = []
         for key in DELAYS:
             count, med = s[key]
-            cells += [f"{count}/{n}", f"{med:.2f} s" if med is not None else "-"]
+            cells += [f"{count}/{n}", f"{med:.2f} s" if med is not None else "never"]
     else:
         cells = ["-"] * 6
     cells.append(", ".join(s["confirmed_dtcs"]) or "none")
