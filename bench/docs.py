@@ -183,9 +183,10 @@ def _ecu_p99(bench: dict | None, system: int) -> str:
 def headline(rows: list[dict] | None, bench: dict | None) -> str:
     from bench.report import distribution
     from bench.stats import upper_bound
-    lines = ["| system | fault-free FTP75 runs with a false alarm | runs with a wrong DTC | "
-             "faults isolated in ≥ 90 % of runs | median isolation delay, range over the faults "
-             "| ECU cost per tick, p99 |", "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| system | fault-free FTP75 runs with a false alarm | runs with a wrong DTC (of "
+             "these and the fault runs) | faults isolated in ≥ 90 % of runs | median isolation "
+             "delay, range over the faults | ECU cost per tick, p99 |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for system in (1, 2, 3):
         mine = [r for r in rows or [] if r["system"] == system]
         if not mine:
@@ -193,8 +194,9 @@ def headline(rows: list[dict] | None, bench: dict | None) -> str:
         ff = [r for r in mine if r["study"] == FAULT_FREE]
         k = sum(r["false_alarm"] for r in ff)
         fa = f"{k}/{len(ff)} (≤ {100 * upper_bound(k, len(ff)):.1f} %)" if ff else "–"
-        w = sum(bool(r["wrong_dtcs"]) for r in mine)
-        wrong = f"{w}/{len(mine)} (≤ {100 * upper_bound(w, len(mine)):.1f} %)"
+        nominal = [r for r in mine if r["study"] in (FAULT_FREE, DELAYS)]
+        w = sum(bool(r["wrong_dtcs"]) for r in nominal)
+        wrong = f"{w}/{len(nominal)} (≤ {100 * upper_bound(w, len(nominal)):.1f} %)" if nominal else "–"
         faults: dict[str, list[dict]] = {}
         for r in mine:
             if r["study"] == DELAYS:
@@ -211,8 +213,10 @@ def headline(rows: list[dict] | None, bench: dict | None) -> str:
     if rows is None:
         lines = [_no_evaluation().rstrip()]
     else:
-        lines += ["", f"{_studies_caption(rows)}; wrong DTCs over all {len(rows)} runs of the "
-                  f"evaluation (`{EVALUATION}`). Bounds: one-sided 95 % Clopper–Pearson."]
+        lines += ["", f"The plant as the ECU's model: {_studies_caption(rows)} "
+                  f"(`{EVALUATION}`). Bounds: one-sided 95 % Clopper–Pearson. Off the model "
+                  "(mismatch, other cycles, grades, energy management) see "
+                  "[docs/evaluation.md](docs/evaluation.md)."]
     if bench and "plant" in bench:
         p = bench["plant"]
         lines.append(f"The plant alone runs {p['cycle'].upper()} at {p['realtime_factor']:.0f}× "
