@@ -26,7 +26,7 @@ class Publisher:
         # DBC signal -> column of the simulator's tick row (a sensor's bus value is its
         # measurement, <sensor>_sens)
         sensor_set = set(sensors)
-        self._columns = {}
+        self.columns = {}
         for m in self.messages:
             for s in m.signals:
                 if s.name in ("crc", "alive_counter", "tick"):
@@ -34,7 +34,7 @@ class Publisher:
                 col = f"{s.name}_sens" if s.name in sensor_set else s.name
                 if col not in names:
                     raise ValueError(f"DBC signal {m.name}.{s.name} has no simulator signal {col!r}")
-                self._columns[s.name] = names.index(col)
+                self.columns[s.name] = names.index(col)
         self.counter = 0
 
     def frame_arrays(self, data: np.ndarray) -> list[tuple[object, np.ndarray]]:
@@ -42,12 +42,12 @@ class Publisher:
         (Simulator.run): (message, (n_ticks, length) bytes) per message, bit for bit
         what ``frames`` sends tick by tick (truckbus.batch)."""
         k = np.arange(len(data))
-        values = {name: data[:, i] for name, i in self._columns.items()}
+        values = {name: data[:, i] for name, i in self.columns.items()}
         values["tick"] = k % (1 << TICK_BITS)
         return [(m, BatchCodec(m).encode(values, k & 0x0F)) for m in self.messages]
 
     def frames(self, tick: int, t_s: float, row: tuple[float, ...]) -> list[can.Message]:
-        values = {name: row[i] for name, i in self._columns.items()}
+        values = {name: row[i] for name, i in self.columns.items()}
         values["tick"] = tick % (1 << TICK_BITS)
         out = [self.encoder.encode(m, values, self.counter) for m in self.messages]
         for f in out:

@@ -151,3 +151,15 @@ def test_a_value_that_is_not_a_number_is_refused_as_cantools_refuses_it():
         Encoder([m]).encode(m, {k: v[1] for k, v in values.items()}, 0)
     with pytest.raises(BatchCodecError, match=r"PLANT_SPEED_A\.w_ice: nan at frame 1"):
         BatchCodec(m).encode(values, np.arange(3))
+
+
+def test_a_run_seen_through_other_noise_decodes_to_the_ticks_a_whole_decode_gives():
+    from bench.loop import decode_run, redecode
+    run = Simulator(build("a", {"cycle": "ftp75", "seed": 8, "duration_s": 40.0,
+                                "noise": {"w_gb": {"additive_power": 0.05}}})).run()
+    other = with_noise(run, {})
+    base = decode_run(run)
+    com, ticks = redecode(base, run, other)
+    whole_com, whole = decode_run(other)
+    assert ticks == whole and ticks != base[1]
+    assert com.refused == whole_com.refused and com.ticks == whole_com.ticks
