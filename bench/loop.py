@@ -51,12 +51,16 @@ def decoded_ticks(scenario: Scenario, timeout_ticks: int | None = None
     return (*decode_run(run, timeout_ticks), run)
 
 
+def _publisher(db, run: RunResult) -> Publisher:
+    """The plant's publisher of a run's rows (its sensors are the ``<name>_sens`` columns)."""
+    return Publisher(db, run.names, [c[:-len("_sens")] for c in run.names if c.endswith("_sens")])
+
+
 def decode_run(run: RunResult, timeout_ticks: int | None = None) -> tuple[Com, list[Tick]]:
     """A run's frames packed and unpacked at once (truckbus.batch: bit for bit cantools'
     frames and values); Com takes them one by one, in the order the plant sends them."""
     db = load_database()
-    sensors = [n[:-len("_sens")] for n in run.names if n.endswith("_sens")]
-    pub = Publisher(db, run.names, sensors)
+    pub = _publisher(db, run)
     com = Com(db, timeout_ticks or load_calibration()["com"]["timeout_ticks"])
     decoded = []
     for m, data in pub.frame_arrays(run.data):
@@ -82,8 +86,7 @@ def redecode(base: tuple[Com, list[Tick]], base_run: RunResult,
     n = len(base_run.data)
     if len(ticks) != n or any(com.refused.values()) or com.timeouts or com.outages:
         return None
-    pub = Publisher(load_database(), run.names,
-                    [c[:-len("_sens")] for c in run.names if c.endswith("_sens")])
+    pub = _publisher(load_database(), run)
     differ = set(np.flatnonzero((base_run.data != run.data).any(axis=0)).tolist())
     changed = {name for name, i in pub.columns.items() if i in differ}
     new: dict[str, list] = {}

@@ -52,6 +52,11 @@ def fault_size(fault: str, magnitude: float) -> float:
     return abs(1.0 - magnitude) if fault in PARAMETER_FAULTS else abs(magnitude)
 
 
+def _sweep(r: dict) -> bool:
+    """A row of a magnitude sweep (detectability), not an envelope draw with a fault."""
+    return "magnitude" in r["draw"] and "index" not in r["draw"]
+
+
 def _by(rows, *keys):
     out: dict = {}
     for r in rows:
@@ -100,7 +105,7 @@ def delay_section(rows: list[dict], report_dir: Path | None = None) -> list[str]
            "| isolated | isolation delay (median / p90 / worst) |",
            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (study, system, fault), rs in _by(faulty, "study", "system", "fault").items():
-        if "magnitude" in rs[0]["draw"] and "index" not in rs[0]["draw"]:
+        if _sweep(rs[0]):
             continue                           # detectability: its own section
         n = len(rs)
         nd, *d = distribution(rs, "detection_time_s")
@@ -112,7 +117,7 @@ def delay_section(rows: list[dict], report_dir: Path | None = None) -> list[str]
         return out
     from bench.figures import plot_delay_cdfs
     for (study, system), rs in _by(faulty, "study", "system").items():
-        if "magnitude" in rs[0]["draw"] and "index" not in rs[0]["draw"]:
+        if _sweep(rs[0]):
             continue
         name = f"cdf_{study}_system{system}.png"
         plot_delay_cdfs({f: (delays(g, "detection_time_s"), delays(g, "isolation_time_s"), len(g))
@@ -124,7 +129,7 @@ def delay_section(rows: list[dict], report_dir: Path | None = None) -> list[str]
 
 def detectability_section(rows: list[dict], report_dir: Path | None = None) -> list[str]:
     """With ``report_dir``, also the figure, written there."""
-    sweep = [r for r in rows if "magnitude" in r["draw"] and "index" not in r["draw"]]
+    sweep = [r for r in rows if _sweep(r)]
     if not sweep:
         return []
     out = ["## Detectability and isolability over fault magnitude", "",
