@@ -1,7 +1,8 @@
 """Benchmark: a full FTP75 at 80 Hz with sensors and noise, single process.
 
 Prints the median wall time and realtime factor over --repeat runs and the peak
-resident memory of the process. Targets: >= 100x real time, < 300 MB.
+resident memory of the process. Targets: >= 1000x real time, < 300 MB. The first run
+includes loading the compiled plant (numba's cache, or compiling it once).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from bench.docs import machine, write_figures
 from plant_sim.scenario import from_cycle
 from plant_sim.simulator import Simulator
 
-TARGETS = {"realtime_factor": "≥ 100× real time", "peak_rss_mb": "< 300 MB"}
+TARGETS = {"realtime_factor": "≥ 1000× real time", "peak_rss_mb": "< 300 MB"}
 
 
 def main() -> None:
@@ -25,8 +26,9 @@ def main() -> None:
     ap.add_argument("--cycle", default="ftp75")
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
     args = ap.parse_args()
-    walls = []
+    walls, r = [], None
     for i in range(args.repeat):
+        r = None                        # one run's result alive at a time
         sim = Simulator(from_cycle(args.cycle, seed=i + 1))
         t0 = time.perf_counter()
         r = sim.run()
@@ -40,7 +42,7 @@ def main() -> None:
     print(f"{args.cycle}: {sim_s:.0f} s simulated, {len(r.data)} ticks, "
           f"{sim.substeps} sub-steps per tick")
     print(f"wall time: median {med:.2f} s (min {min(walls):.2f}, max {max(walls):.2f})")
-    print(f"realtime factor: median {sim_s / med:.0f}x (target >= 100x)")
+    print(f"realtime factor: median {sim_s / med:.0f}x (target >= 1000x)")
     print(f"peak memory (max RSS): {peak_mb:.0f} MB (target < 300 MB)")
     write_figures(args.json, "plant", {
         "cycle": args.cycle, "runs": args.repeat, "sim_s": sim_s, "ticks": len(r.data),

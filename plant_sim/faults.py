@@ -34,5 +34,5 @@ def apply_fault(fault: Fault, vehicle, sensors) -> None:
     elif fault.name == "f_batt_sc":
         bat.n_cells = bat.n_physical * fault.magnitude
     else:
-        sensor = next(s.name for s in sensors.specs.values() if s.fault == fault.name)
+        sensor = next(i for i, s in enumerate(sensors.specs.values()) if s.fault == fault.name)
         sensors.offsets[sensor] += fault.magnitude

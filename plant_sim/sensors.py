@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plant_sim.models.base import kernel
 from plant_sim.params import DATA
 
 BLOCK = 4096
@@ -43,23 +44,17 @@ class _Stream:
     def __init__(self, seed: int, name: str, part: int):
         key = (zlib.crc32(name.encode()), part)
         self._rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=key)))
-        self._buf: list[float] = []
-        self._i = 0
 
-    def next(self) -> float:
-        if self._i >= len(self._buf):
-            self._buf = self._rng.standard_normal(BLOCK).tolist()
-            self._i = 0
-        x = self._buf[self._i]
-        self._i += 1
-        return x
+    def block(self) -> np.ndarray:
+        """The next BLOCK samples."""
+        return self._rng.standard_normal(BLOCK)
 
     def first(self, n: int) -> np.ndarray:
-        """The first n samples of a fresh stream: what n calls of ``next`` return."""
-        return np.concatenate([self._rng.standard_normal(BLOCK)
-                               for _ in range(-(-n // BLOCK))])[:n]
+        """The first n samples of a fresh stream: its first blocks, cut at n."""
+        return np.concatenate([self.block() for _ in range(-(-n // BLOCK))])[:n]
 
 
+@kernel
 def measured(y, n_p, n_a, offset):
     """(4.3): a sensor's measurement of y with proportional and additive noise and its
     offset; floats or arrays alike."""
@@ -71,23 +66,25 @@ class SensorSet:
         self.specs = specs
         self.names = list(specs)
         # Band-Limited White Noise: sigma = sqrt(power / sample period)  (NOTES.md)
-        self._sig_a = [math.sqrt(s.additive_power * sample_rate) for s in specs.values()]
-        self._sig_p = [math.sqrt(s.proportional_power * sample_rate) for s in specs.values()]
+        self._sig_a = np.array([math.sqrt(s.additive_power * sample_rate) for s in specs.values()])
+        self._sig_p = np.array([math.sqrt(s.proportional_power * sample_rate)
+                                for s in specs.values()])
         self._seed = seed
         self._add = [_Stream(seed, n, 0) for n in self.names]
         self._prop = [_Stream(seed, n, 1) for n in self.names]
         self.signals = [s.signal for s in specs.values()]
-        self.offsets = dict.fromkeys(self.names, 0.0)
+        self.offsets = np.zeros(len(self.names))     # a fault's offset, by sensor
 
-    def measure(self, i: int, y: float) -> float:
-        """Sensor ``self.names[i]`` measuring true value y: y + y n_p + n_a + offset (4.3)."""
-        n_a = self._sig_a[i] * self._add[i].next()
-        n_p = self._sig_p[i] * self._prop[i].next()
-        return measured(y, n_p, n_a, self.offsets[self.names[i]])
+    def noise_block(self) -> tuple[np.ndarray, np.ndarray]:
+        """The next BLOCK ticks of every sensor's additive and proportional noise,
+        (BLOCK, sensors) each: n_a and n_p of (4.3)."""
+        n_a = np.stack([s * z.block() for s, z in zip(self._sig_a, self._add)], axis=1)
+        n_p = np.stack([s * z.block() for s, z in zip(self._sig_p, self._prop)], axis=1)
+        return n_a, n_p
 
     def run_of(self, i: int, y: np.ndarray, offset: np.ndarray) -> np.ndarray:
         """Sensor i's measurements over a whole run of true values ``y`` (one a tick, from
-        tick 0) with ``offset`` at each tick: what ``measure`` gives tick by tick."""
+        tick 0) with ``offset`` at each tick: what the simulator measures tick by tick."""
         n = len(y)
         seed, name = self._seed, self.names[i]
         n_a = self._sig_a[i] * _Stream(seed, name, 0).first(n)

@@ -8,9 +8,8 @@ vehicle to t_k+1. ``step()`` advances one tick (for real-time pacing and the bus
 
 from __future__ import annotations
 
-import importlib
+import math
 import time
-from array import array
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -18,8 +17,15 @@ import numpy as np
 
 from plant_sim import models
 from plant_sim.faults import apply_fault
+from plant_sim.models import (buffer_simple2 as buffer,
+                              concept_parallel_mild2_std as concept,
+                              controller_parallel_mild2 as controller,
+                              electricmotor_quasistatic2 as em, engine_scalable1 as engine,
+                              environment_simple1 as environment,
+                              vehicledriver_simple1 as driver)
+from plant_sim.models.base import kernel, record
 from plant_sim.scenario import Scenario
-from plant_sim.sensors import SensorSet, SensorSpec, load_sensor_specs
+from plant_sim.sensors import BLOCK, SensorSet, SensorSpec, load_sensor_specs, measured
 from plant_sim.signals import TRUE_SIGNALS
 
 
@@ -77,6 +83,61 @@ def with_noise(result: RunResult, noise: dict[str, dict[str, float]]) -> RunResu
                      result.wall_time_s)
 
 
+# the models the tick is compiled with, besides the concept's
+MODELS = {"environment": environment, "driver": driver, "controller": controller}
+# the true signals a sensor can measure, in the order of ``_ticks``' ``true``
+SENSED = ("w_ice", "w_em", "w_gb", "w_w", "T_em", "I_em", "I_batt", "U_batt", "U_em")
+U_EM = SENSED.index("U_em")
+N_TRUE = len(TRUE_SIGNALS)
+
+
+@kernel
+def _ticks(k0, k1, dt, substeps, V, S, env, cycle, drv, ctl, soc_est, signal, feedback,
+           b0, n_a, n_p, offsets, out):
+    """Ticks k0 to k1 - 1: sensors at t_k, driver, energy management and local
+    controllers on the measured signals, then the vehicle integrated to t_k+1. Each tick's
+    row goes to out[k] (signals.TRUE_SIGNALS, then the measurements); ``n_a``, ``n_p``
+    hold the noise from tick b0 on, ``soc_est`` the battery controller's estimate."""
+    eng, ft, cl, mj, gb, ch, bat, E = V
+    i_w_ice, i_w_em, i_U_batt, i_I_batt = feedback             # FEEDBACK's sensors
+    for k in range(k0, k1):
+        t = k * dt
+        v_ref, slope, p_amb, T_amb, rho_air = environment.conditions(
+            env[0], env[1], cycle[0], cycle[1], cycle[2], t)
+        w_ice, w_em, w_gb, w_w, v, T_em, I_em, I_b, U_b = concept.sense(V, S)
+        true = (w_ice, w_em, w_gb, w_w, T_em, I_em, I_b, U_b)
+        row, j = out[k], k - b0
+        for i in range(len(signal)):
+            if signal[i] != U_EM:
+                row[N_TRUE + i] = measured(true[signal[i]], n_p[j, i], n_a[j, i], offsets[i])
+        w_ice_s, w_em_s = row[N_TRUE + i_w_ice], row[N_TRUE + i_w_em]
+        acc, brake, gear, clutch = driver.step(drv[0], drv[1], dt, v_ref, v)
+        T_demand, T_ice_req, T_em_req, T_brake_control = controller.step(
+            ctl[0], ctl[1], engine.full_load_torque(eng, w_ice_s), dt, acc, brake, gear,
+            clutch, w_ice_s, soc_est.soc_est)
+        ice_controller = engine.local_controller(eng, T_ice_req, w_ice_s)
+        U_ctrl = em.local_controller(E, T_em_req, w_em_s, row[N_TRUE + i_U_batt])
+        U_em = em.power_electronics(E, U_ctrl)
+        for i in range(len(signal)):
+            if signal[i] == U_EM:
+                row[N_TRUE + i] = measured(U_em, n_p[j, i], n_a[j, i], offsets[i])
+        soc_e = soc_est.soc_est
+        soc_est.soc_est = buffer.local_controller(bat, soc_e, row[N_TRUE + i_I_batt], dt)
+        soc, T_batt, U_filt = S.soc, S.T_batt, S.U_filt
+        fuel_used = ft.m_fuel_init - S.m_fuel
+        distance, locked0 = S.distance, S.locked
+        concept.set_inputs(V, S, gear, clutch, ice_controller, U_em, T_brake_control, slope,
+                           rho_air, T_amb)
+        concept.advance(V, S, dt, substeps)
+        signals = (t, v_ref, v, distance, slope, acc, brake, float(gear), clutch,
+                   float(locked0), T_demand, T_ice_req, T_em_req, T_brake_control,
+                   ice_controller, U_ctrl, U_em, U_filt, S.T_ice, T_em, S.T_clutch,
+                   S.T_brake, w_ice, w_em, w_gb, w_w, I_em, I_b, U_b, soc, soc_e, T_batt,
+                   S.fuel_rate, fuel_used)                        # TRUE_SIGNALS' order
+        for i in range(N_TRUE):
+            row[i] = signals[i]
+
+
 class Simulator:
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
@@ -85,22 +146,35 @@ class Simulator:
         self.dt = 1.0 / rate
         self.n_ticks = int(round(scenario.duration_s * rate)) + 1
         self.substeps = int(p["solver"]["substeps"])
-        concept = importlib.import_module(f"plant_sim.models.{p['concept']['model']}").MODEL
-        self.vehicle = concept(p, scenario.cycle)
-        veh = self.vehicle
+        if p["concept"]["model"] != concept.__name__.rsplit(".", 1)[1]:
+            raise models.ModelError(f"concept.model: unknown concept {p['concept']['model']!r}")
+        for family, module in MODELS.items():
+            name = module.__name__.rsplit(".", 1)[1]
+            if p[family]["model"] != name:
+                models.module_of(family, p[family]["model"])
+                raise models.ModelError(f"{family}.model: the plant's tick is built with "
+                                        f"{name}, not {p[family]['model']!r}")
+        self.vehicle = veh = concept.Vehicle(p)
+        self.environment = models.create("environment", p["environment"]["model"],
+                                         p["environment"])
+        cyc = scenario.cycle
+        self.cycle = tuple(np.ascontiguousarray(a, dtype=float)
+                           for a in (cyc.time_s, cyc.speed_mps, cyc.slope_rad))
         self.driver = models.create("driver", p["driver"]["model"], p["driver"],
-                                    v_ref0=float(scenario.cycle.speed_mps[0]))
+                                    v_ref0=float(cyc.speed_mps[0]))
         self.controller = models.create("controller", p["controller"]["model"],
-                                        p["controller"], engine=veh.engine,
-                                        ratios=veh.gearbox.ratios,
-                                        u_final=veh.chassis.u_final, u_em=veh.mj.u_em)
+                                        p["controller"], ratios=veh.gearbox.ratios.tolist(),
+                                        u_final=veh.chassis.u_final, u_em=veh.mechanicaljoin.u_em)
         self.sensors = SensorSet(specs, rate, scenario.seed)
-        self.sensor_index = {n: i for i, n in enumerate(self.sensors.names)}
+        self._signal = np.array([SENSED.index(s) for s in self.sensors.signals], dtype=np.int64)
+        self._feedback = tuple(self.sensors.names.index(n) for n in FEEDBACK)
         self.pending = sorted(scenario.faults, key=lambda f: f.start_s)
-        self.soc_est = veh.soc
+        self.soc_est = record({"soc_est": veh.S["soc"]})
         self.k = 0
         self.names = [n for n, _, _ in TRUE_SIGNALS] + [f"{n}_sens" for n in self.sensors.names]
         self.kinetic_energy_start = veh.kinetic_energy()
+        self._out = np.zeros((self.n_ticks, len(self.names)))
+        self._b0, self._noise = -BLOCK, None
 
     @property
     def time_s(self) -> float:
@@ -110,62 +184,52 @@ class Simulator:
     def done(self) -> bool:
         return self.k >= self.n_ticks
 
+    def _fault_tick(self, start_s: float) -> int:
+        """The first tick at which a fault starting at ``start_s`` is on."""
+        k = max(0, math.floor((start_s - 1e-9) / self.dt) - 1)
+        while start_s > k * self.dt + 1e-9:
+            k += 1
+        return k
+
+    def _advance_to(self, k_end: int) -> None:
+        """Run the ticks up to k_end - 1, switching faults on and drawing noise between
+        compiled stretches."""
+        veh, sen = self.vehicle, self.sensors
+        while self.k < k_end:
+            while self.pending and self._fault_tick(self.pending[0].start_s) <= self.k:
+                apply_fault(self.pending.pop(0), veh, sen)
+            if self.k >= self._b0 + BLOCK:
+                self._b0, self._noise = self.k, sen.noise_block()
+            stop = min(k_end, self._b0 + BLOCK)
+            if self.pending:
+                stop = min(stop, self._fault_tick(self.pending[0].start_s))
+            _ticks(self.k, stop, self.dt, self.substeps, veh.V, veh.S,
+                   (self.environment.P, self.environment.S), self.cycle,
+                   (self.driver.P, self.driver.S), (self.controller.P, self.controller.S),
+                   self.soc_est, self._signal, self._feedback, self._b0, *self._noise,
+                   sen.offsets, self._out)
+            self.k = stop
+
     def step(self) -> tuple[float, ...]:
         """One 80 Hz tick: returns the tick's signals in ``self.names`` order."""
-        veh, sen, idx, dt = self.vehicle, self.sensors, self.sensor_index, self.dt
-        t = self.k * dt
-        while self.pending and self.pending[0].start_s <= t + 1e-9:
-            apply_fault(self.pending.pop(0), veh, sen)
-        cond = veh.environment.conditions(t)
-        s = veh.sense()
-        true = {"w_ice": s.w_ice, "w_em": s.w_em, "w_gb": s.w_gb, "w_w": s.w_w,
-                "T_em": s.T_em, "I_em": s.I_em, "I_batt": s.I_batt, "U_batt": s.U_batt}
-        meas = [0.0] * len(sen.names)
-        for i, sig in enumerate(sen.signals):
-            if sig != "U_em":
-                meas[i] = sen.measure(i, true[sig])
-        w_ice_s, w_em_s = meas[idx["w_ice"]], meas[idx["w_em"]]      # FEEDBACK
-        drv = self.driver.step(dt, cond.v_ref, s.v)
-        ctl = self.controller.step(dt, drv, w_ice_s, self.soc_est)
-        ice_controller = veh.engine.local_controller(ctl.T_ice_req, w_ice_s)
-        U_ctrl = veh.em.local_controller(ctl.T_em_req, w_em_s, meas[idx["U_batt_a"]])
-        U_em = veh.em.power_electronics(U_ctrl)
-        for i, sig in enumerate(sen.signals):
-            if sig == "U_em":
-                meas[i] = sen.measure(i, U_em)
-        soc_est = self.soc_est
-        self.soc_est = veh.buffer.local_controller(soc_est, meas[idx["I_batt"]], dt)
-        soc, T_batt, U_filt = veh.soc, veh.T_batt, veh.U_filt
-        fuel_used = veh.fueltank.m_fuel_init - veh.m_fuel
-        distance, locked0 = veh.distance, veh.locked
-        veh.set_inputs(drv.gear, drv.clutch, ice_controller, U_em, ctl.T_brake_control,
-                       cond.slope, cond.rho_air, cond.T_amb)
-        veh.advance(dt, self.substeps)
-        self.k += 1
-        return (t, cond.v_ref, s.v, distance, cond.slope, drv.acc, drv.brake, drv.gear,
-                drv.clutch, float(locked0), ctl.T_demand, ctl.T_ice_req, ctl.T_em_req,
-                ctl.T_brake_control, ice_controller, U_ctrl, U_em, U_filt, veh.T_ice, s.T_em,
-                veh.T_clutch, veh.T_brake, s.w_ice, s.w_em, s.w_gb, s.w_w, s.I_em, s.I_batt,
-                s.U_batt, soc, soc_est, T_batt, veh.fuel_rate, fuel_used, *meas)
+        self._advance_to(self.k + 1)
+        return tuple(self._out[self.k - 1].tolist())
 
     def run(self, progress: Callable[[int, int], None] | None = None,
             on_tick: Callable[[int, tuple[float, ...]], None] | None = None) -> RunResult:
         """Run to the end; ``progress(done_ticks, total_ticks)`` is called now and then,
         ``on_tick(k, row)`` after every tick (to publish it)."""
         t0 = time.perf_counter()
-        rows = array("d")            # 8 bytes a value, not a Python float object each
         every = max(1, self.n_ticks // 200)
         while not self.done:
-            row = self.step()
-            rows.extend(row)
+            k0 = self.k
+            self._advance_to(min(self.n_ticks, k0 + every))
             if on_tick:
-                on_tick(self.k - 1, row)
-            if progress and self.k % every == 0:
+                for k in range(k0, self.k):
+                    on_tick(k, tuple(self._out[k].tolist()))
+            if progress:
                 progress(self.k, self.n_ticks)
-        if progress:
-            progress(self.n_ticks, self.n_ticks)
-        data = np.frombuffer(rows, dtype=float).reshape(-1, len(self.names))
-        return RunResult(self.scenario, self.names, data,
-                         dict(self.vehicle.energy),
+        return RunResult(self.scenario, self.names, self._out,
+                         self.vehicle.energy,
                          (self.kinetic_energy_start, self.vehicle.kinetic_energy()),
                          time.perf_counter() - t0)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from plant_sim.cycles import eudc, load_cycle, repeated, with_road
-from plant_sim.models.environment_simple1 import EnvironmentSimple1
+from plant_sim import models
+from plant_sim.models import environment_simple1
 from plant_sim.scenario import ScenarioError, load_scenario
 
 SCENARIOS = Path(__file__).parent.parent / "scenarios"
@@ -68,8 +69,10 @@ def test_road_slope_is_the_grade_where_the_reference_has_got_to(tmp_path):
     t = np.array([0.0, 25.0, 50.0, 75.0, 100.0, 125.0, 150.0, 199.5])
     grade = np.array([0.0, 1.0, 2.0, 0.5, -1.0, -0.5, 0.0, 0.0])   # at d = 10 t
     assert np.allclose(c.sample(t)[1], np.arctan(grade / 100.0), rtol=0, atol=1e-12)
-    env = EnvironmentSimple1(sc.parameters()["environment"], c)   # what the plant sees
-    assert env.conditions(50.0).slope == pytest.approx(math.atan(0.02), abs=1e-12)
+    env = models.create("environment", "environment_simple1", sc.parameters()["environment"])
+    v_ref, slope, *_ = environment_simple1.conditions(env.P, env.S, c.time_s, c.speed_mps,
+                                                      c.slope_rad, 50.0)   # what the plant sees
+    assert slope == pytest.approx(math.atan(0.02), abs=1e-12)
 
 
 def test_road_distance_is_of_the_reference_including_standstill_and_acceleration(tmp_path):

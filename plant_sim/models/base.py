@@ -1,201 +1,92 @@
 """One interface per component family (spec 1.1, Chapter 2: every model of a family
 uses the same input and output signals).
 
-Models hold parameters and discrete controller state; continuous plant states
-(speeds, SoC, filters, temperatures) belong to the concept, whose solver calls the
-models' algebraic equations and state derivatives. Signals are SI floats.
+A model is a module. ``parameters(p)`` turns its parameter section into a record (a
+numpy record of SI values and constants derived from them), and its equations are
+functions compiled with numba (``kernel``) whose first argument is that record; a model
+with discrete controller state also has ``state(...)`` and takes that record second.
+Continuous plant states (speeds, SoC, filters, temperatures) belong to the concept,
+whose solver calls the models' equations: compiled, a whole tick runs without the
+interpreter. ``Model`` binds a module to its records for use from Python.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-from typing import Any, NamedTuple
+from typing import Any
+
+import numba
+import numpy as np
 
 Params = dict[str, Any]
 
-
-class Conditions(NamedTuple):
-    v_ref: float      # reference speed [m/s]
-    slope: float      # road slope [rad]
-    p_amb: float      # ambient pressure [Pa]
-    T_amb: float      # ambient temperature [K]
-    rho_air: float    # air density [kg/m^3]
-
-
-class DriverOutput(NamedTuple):
-    acc: float        # accelerator pedal [0..1]
-    brake: float      # brake pedal [0..1]
-    gear: int         # selected gear, 0 = neutral
-    clutch: float     # clutch control, 1 = engaged, 0 = pedal pressed
-
-
-class ControllerOutput(NamedTuple):
-    T_demand: float         # torque demand at the mechanical join [N m]
-    T_ice_req: float        # filtered ICE torque request [N m]
-    T_em_req: float         # filtered EM torque request [N m]
-    T_brake_control: float  # filtered friction-brake torque at the wheels [N m]
-
-
-class Environment(ABC):
-    @abstractmethod
-    def conditions(self, t_s: float) -> Conditions: ...
-
-
-class VehicleDriver(ABC):
-    @abstractmethod
-    def step(self, dt: float, v_ref: float, v: float) -> DriverOutput:
-        """Advance one controller period with reference and actual speed [m/s]."""
-
-
-class Controller(ABC):
-    @abstractmethod
-    def step(self, dt: float, driver: DriverOutput, w_ice_sens: float,
-             soc_est: float) -> ControllerOutput:
-        """Pedals and sensors to filtered torque requests, one controller period."""
-
-
-class Engine(ABC):
-    displacement: float   # [m^3]
-
-    @abstractmethod
-    def local_controller(self, T_ice_req: float, w_ice_sens: float) -> float:
-        """Fuel command ice_controller = p_mf * V_d [J per cycle]."""
-
-    @abstractmethod
-    def torque(self, ice_controller: float, w_ice: float) -> float: ...
-
-    @abstractmethod
-    def fuel_rate(self, ice_controller: float, w_ice: float) -> float:
-        """Fuel mass flow [kg/s]."""
-
-    @abstractmethod
-    def loss_power(self, ice_controller: float, w_ice: float) -> float:
-        """Fuel power not delivered at the crank [W] (thermodynamic and friction losses)."""
-
-    @abstractmethod
-    def full_load_torque(self, w_ice: float) -> float: ...
-
-
-class FuelTank(ABC):
-    m_fuel_init: float
-
-    @abstractmethod
-    def d_mass(self, fuel_rate: float) -> float:
-        """Rate of change of the fuel in the tank [kg/s]."""
-
-
-class Clutch(ABC):
-    J: float            # flywheel and clutch inertia on the engine side [kg m^2]
-    slip_speed: float   # [rad/s]
-
-    @abstractmethod
-    def slip_torque(self, ctrl: float, dw: float) -> float:
-        """Torque transmitted while slipping with speed difference dw = w_in - w_out."""
-
-    @abstractmethod
-    def capacity(self, ctrl: float) -> float:
-        """Largest torque the clutch transmits without slipping [N m]."""
-
-
-class MechanicalJoin(ABC):
-    u_em: float
-
-    @abstractmethod
-    def torque(self, T_em: float, T_clutch: float) -> float: ...
-
-    @abstractmethod
-    def w_em(self, w_mj: float) -> float: ...
-
-
-class Gearbox(ABC):
-    n_gears: int
-
-    @abstractmethod
-    def ratio(self, gear: int) -> float: ...
-
-    @abstractmethod
-    def inertia(self, gear: int) -> float:
-        """Input-referred gearbox inertia [kg m^2]."""
-
-    @abstractmethod
-    def loss_torque(self, gear: int, w_in: float) -> float: ...
-
-    @abstractmethod
-    def output_torque(self, gear: int, T_in: float, T_loss: float) -> float: ...
-
-
-class Chassis(ABC):
-    r_w: float
-    u_final: float
-    m_init: float
-
-    @abstractmethod
-    def resistance(self, w_w: float, m: float, slope: float, rho_air: float
-                   ) -> tuple[float, float, float]:
-        """(T_drag, T_roll, T_slope) at the wheels [N m]."""
-
-    @abstractmethod
-    def brake_torque(self, T_brake_control: float, w_w: float) -> float: ...
-
-
-class Buffer(ABC):
-    n_cells: float          # cells in use (a short circuit lowers it)
-    capacity_As: float      # [A s]
-    mass: float             # [kg]
-
-    @abstractmethod
-    def local_controller(self, soc_est: float, I_batt_sens: float, dt: float) -> float:
-        """The battery controller's SoC estimate after one period of measured current."""
-
-    @abstractmethod
-    def open_circuit_voltage(self, soc: float) -> float:
-        """Pack open-circuit voltage n * U_oc(SoC) [V]."""
-
-    @abstractmethod
-    def resistance(self) -> float:
-        """Pack inner resistance n * R_i [ohm]."""
-
-    @abstractmethod
-    def d_soc(self, I_batt: float) -> float: ...
-
-    @abstractmethod
-    def d_temperature(self, I_batt: float, T_batt: float, T_amb: float) -> float: ...
-
-
-class ElectricMotor(ABC):
-    tau_U: float
-    J: float
-
-    @abstractmethod
-    def local_controller(self, T_em_req: float, w_em_sens: float, U_batt_sens: float) -> float:
-        """U_em_control [V]."""
-
-    @abstractmethod
-    def power_electronics(self, U_em_control: float) -> float:
-        """Voltage applied to the machine, U_em [V]."""
-
-    @abstractmethod
-    def torque(self, U_filt: float, w_em: float) -> float: ...
-
-    @abstractmethod
-    def current(self, T_em: float) -> float:
-        """Machine current I_em [A]."""
-
-    @abstractmethod
-    def battery_current(self, I_em: float, U_filt: float, E_oc: float, R_batt: float) -> float:
-        """I_batt [A], solved with the battery's U_batt = E_oc - R_batt * I_batt."""
-
-
-FAMILIES: dict[str, type] = {
-    "environment": Environment,
-    "driver": VehicleDriver,
-    "controller": Controller,
-    "engine": Engine,
-    "fueltank": FuelTank,
-    "clutch": Clutch,
-    "mechanicaljoin": MechanicalJoin,
-    "gearbox": Gearbox,
-    "chassis": Chassis,
-    "buffer": Buffer,
-    "electricmotor": ElectricMotor,
+# every function a family's model defines: the family interface
+FAMILIES: dict[str, tuple[str, ...]] = {
+    "environment": ("conditions",),
+    "driver": ("step",),
+    "controller": ("step",),
+    "engine": ("local_controller", "torque", "fuel_rate", "loss_power", "full_load_torque"),
+    "fueltank": ("d_mass",),
+    "clutch": ("slip_torque", "capacity"),
+    "mechanicaljoin": ("torque", "w_em"),
+    "gearbox": ("ratio", "inertia", "loss_torque", "output_torque"),
+    "chassis": ("resistance", "brake_torque"),
+    "buffer": ("local_controller", "open_circuit_voltage", "resistance", "d_soc",
+               "d_temperature"),
+    "electricmotor": ("local_controller", "power_electronics", "torque", "current",
+                      "battery_current"),
 }
+
+# compiled once per machine and kept in __pycache__; results are bit for bit those of
+# the same functions run by the interpreter, NUMBA_DISABLE_JIT=1 (no fast-math; squares
+# are written x * x, since CPython's x ** 2 calls libm's pow)
+kernel = numba.njit(cache=True)
+
+
+@kernel
+def interpolate(x, xs, ys):
+    """Linear interpolation in the table (xs, ys), held constant beyond its ends."""
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    i = np.searchsorted(xs, x, side="right") - 1
+    return ys[i] + (ys[i + 1] - ys[i]) * (x - xs[i]) / (xs[i + 1] - xs[i])
+
+
+def record(fields: dict[str, Any]) -> np.record:
+    """A mutable numpy record of ``fields``: floats, ints (``int`` values) and float
+    lists (fixed-length arrays). Compiled functions read and write it in place."""
+    dtype = []
+    for name, v in fields.items():
+        if isinstance(v, (list, tuple, np.ndarray)):
+            dtype.append((name, "f8", (len(v),)))
+        elif isinstance(v, (bool, int, np.integer)):
+            dtype.append((name, "i8"))
+        else:
+            dtype.append((name, "f8"))
+    arr = np.zeros(1, dtype=dtype).view(np.recarray)   # fields as attributes, uncompiled too
+    for name, v in fields.items():
+        arr[0][name] = v
+    return arr[0]
+
+
+class Model:
+    """A model module bound to its parameter record ``P`` (and state record ``S``):
+    ``m.torque(ic, w)`` calls ``module.torque(P, ic, w)``, ``m.k_i`` reads and writes
+    the parameter (a fault changes the plant's copy this way)."""
+
+    def __init__(self, module, P: np.record, S: np.record | None = None):
+        self.__dict__.update(module=module, P=P, S=S)
+
+    def __getattr__(self, name: str):
+        P = self.__dict__["P"]
+        if name in P.dtype.names:
+            v = P[name]
+            return v.item() if np.ndim(v) == 0 else v
+        fn = getattr(self.__dict__["module"], name)
+        return lambda *args: fn(P, *args)
+
+    def __setattr__(self, name: str, value) -> None:
+        if name not in self.P.dtype.names:
+            raise AttributeError(f"{self.module.__name__} has no parameter {name!r}")
+        self.P[name] = value

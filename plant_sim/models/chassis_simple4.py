@@ -9,33 +9,34 @@ from __future__ import annotations
 
 import math
 
-from plant_sim.models.base import Chassis, Params
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "chassis"
 
 
-class ChassisSimple4(Chassis):
-    def __init__(self, p: Params):
-        self.m_init = p["m_init"]
-        self.r_w = p["r_w"]
-        self.u_final = p["u_final"]
-        self.g = p["g"]
-        self.k_roll = p["k_roll"]
-        self._drag = 0.5 * p["C_d"] * p["A_f"] * self.r_w ** 3
-        self._roll = p["C_r"] * self.g * self.r_w
-        self.w_fade = p["w_brake_fade"]
-
-    def resistance(self, w_w: float, m: float, slope: float, rho_air: float
-                   ) -> tuple[float, float, float]:
-        T_drag = rho_air * self._drag * w_w * abs(w_w)          # 1/2 rho C_d A w^2 r^3
-        lim = m * self._roll                                    # m g C_r r_w
-        T_roll = self.k_roll * w_w
-        T_roll = lim if T_roll > lim else (-lim if T_roll < -lim else T_roll)
-        T_slope = m * self.g * math.sin(slope) * self.r_w
-        return T_drag, T_roll, T_slope
-
-    def brake_torque(self, T_brake_control: float, w_w: float) -> float:
-        f = w_w / self.w_fade
-        f = -1.0 if f < -1.0 else (1.0 if f > 1.0 else f)
-        return T_brake_control * f
+def parameters(p: Params) -> np.record:
+    r_w, g = float(p["r_w"]), float(p["g"])
+    return record({"m_init": float(p["m_init"]), "r_w": r_w, "u_final": float(p["u_final"]),
+                   "g": g, "k_roll": float(p["k_roll"]),
+                   "drag": 0.5 * p["C_d"] * p["A_f"] * r_w ** 3,
+                   "roll": p["C_r"] * g * r_w, "w_fade": float(p["w_brake_fade"])})
 
 
-MODEL = ChassisSimple4
+@kernel
+def resistance(P, w_w, m, slope, rho_air):
+    """(T_drag, T_roll, T_slope) at the wheels [N m]."""
+    T_drag = rho_air * P.drag * w_w * abs(w_w)              # 1/2 rho C_d A w^2 r^3
+    lim = m * P.roll                                        # m g C_r r_w
+    T_roll = P.k_roll * w_w
+    T_roll = lim if T_roll > lim else (-lim if T_roll < -lim else T_roll)
+    T_slope = m * P.g * math.sin(slope) * P.r_w
+    return T_drag, T_roll, T_slope
+
+
+@kernel
+def brake_torque(P, T_brake_control, w_w):
+    f = w_w / P.w_fade
+    f = -1.0 if f < -1.0 else (1.0 if f > 1.0 else f)
+    return T_brake_control * f

@@ -3,24 +3,29 @@
 
 from __future__ import annotations
 
-from plant_sim.models.base import Clutch, Params
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "clutch"
 
 
-class ClutchSimple1(Clutch):
-    def __init__(self, p: Params):
-        self.T_max = p["T_max"]
-        self.J = p["J_clutch"]
-        self.slip_speed = p["slip_speed"]
-
-    def slip_torque(self, ctrl: float, dw: float) -> float:
-        if dw > 0.0:
-            return self.T_max * ctrl          # (2.5)
-        if dw < 0.0:
-            return -self.T_max * ctrl
-        return 0.0
-
-    def capacity(self, ctrl: float) -> float:
-        return self.T_max * ctrl
+def parameters(p: Params) -> np.record:
+    return record({"T_max": float(p["T_max"]), "J": float(p["J_clutch"]),
+                   "slip_speed": float(p["slip_speed"])})
 
 
-MODEL = ClutchSimple1
+@kernel
+def slip_torque(P, ctrl, dw):
+    """Torque transmitted while slipping with speed difference dw = w_in - w_out."""
+    if dw > 0.0:
+        return P.T_max * ctrl          # (2.5)
+    if dw < 0.0:
+        return -P.T_max * ctrl
+    return 0.0
+
+
+@kernel
+def capacity(P, ctrl):
+    """Largest torque the clutch transmits without slipping [N m]."""
+    return P.T_max * ctrl

@@ -8,238 +8,270 @@ mode: the wheel speed w_w always, the engine side w_ice while the clutch slips o
 open, and the free input shaft w_mj in neutral. Mode changes conserve angular
 momentum (clutch lock, synchroniser at a gear change) and book the kinetic energy
 they destroy as clutch or synchroniser loss, so the energy balance can be checked.
+
+The solver is compiled with the models of ``MODELS``, one per family; ``V`` is the
+tuple of their parameter records in that order, ``S`` the vehicle's state record.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+
+import numpy as np
 
 from plant_sim import models
-from plant_sim.cycles import Cycle
-from plant_sim.models.base import Params
+from plant_sim.models import (buffer_simple2 as buffer, chassis_simple4 as chassis,
+                              clutch_simple1 as clutch, electricmotor_quasistatic2 as em,
+                              engine_scalable1 as engine, fueltank_simple1 as fueltank,
+                              gearbox_manual1 as gearbox, mechanicaljoin_gear1 as mj)
+from plant_sim.models.base import Params, kernel, record
+
+# the family models the solver is compiled with, in the order of V
+MODELS = {"engine": engine, "fueltank": fueltank, "clutch": clutch, "mechanicaljoin": mj,
+          "gearbox": gearbox, "chassis": chassis, "buffer": buffer, "electricmotor": em}
 
 ENERGY_TERMS = ("fuel", "chem", "ice_shaft", "em_shaft", "dc", "engine_loss",
                 "battery_loss", "clutch_loss", "sync_loss", "gearbox_loss",
                 "brake_loss", "roll_loss", "drag_loss", "slope_work")
+(FUEL, CHEM, ICE_SHAFT, EM_SHAFT, DC, ENGINE_LOSS, BATTERY_LOSS, CLUTCH_LOSS, SYNC_LOSS,
+ GEARBOX_LOSS, BRAKE_LOSS, ROLL_LOSS, DRAG_LOSS, SLOPE_WORK) = range(len(ENERGY_TERMS))
 
 
-@dataclass
-class Sensed:
-    """True signals that depend on the state only, at the start of a tick."""
-    w_ice: float
-    w_em: float
-    w_gb: float
-    w_w: float
-    v: float
-    T_em: float
-    I_em: float
-    I_batt: float
-    U_batt: float
+class Vehicle:
+    """The concept's models (``models.base.Model``, by family) and its state record."""
 
-
-class ConceptParallelMild2Std:
-    def __init__(self, p: dict[str, Params], cycle: Cycle):
-        self.environment = models.create("environment", p["environment"]["model"],
-                                         p["environment"], cycle=cycle)
-        self.engine = models.create("engine", p["engine"]["model"], p["engine"])
-        self.fueltank = models.create("fueltank", p["fueltank"]["model"], p["fueltank"])
-        self.clutch = models.create("clutch", p["clutch"]["model"], p["clutch"])
-        self.mj = models.create("mechanicaljoin", p["mechanicaljoin"]["model"],
-                                p["mechanicaljoin"])
-        self.gearbox = models.create("gearbox", p["gearbox"]["model"], p["gearbox"])
-        self.chassis = models.create("chassis", p["chassis"]["model"], p["chassis"])
-        self.buffer = models.create("buffer", p["buffer"]["model"], p["buffer"])
-        self.em = models.create("electricmotor", p["electricmotor"]["model"],
-                                p["electricmotor"])
-        # states
+    def __init__(self, p: dict[str, Params]):
+        for family, module in MODELS.items():
+            chosen = p[family]["model"]
+            if chosen != module.__name__.rsplit(".", 1)[1]:
+                models.module_of(family, chosen)        # an unknown model: its own message
+                raise models.ModelError(
+                    f"{family}.model: concept_parallel_mild2_std is built with "
+                    f"{module.__name__.rsplit('.', 1)[1]}, not {chosen!r}")
+            setattr(self, "em" if family == "electricmotor" else family,
+                    models.create(family, chosen, p[family]))
+        self.V = tuple(getattr(self, "em" if f == "electricmotor" else f).P for f in MODELS)
+        eng, E = self.engine, self.em
         # at rest in neutral, the engine idling with the clutch engaged
-        self.w_w = 0.0                      # wheel speed [rad/s]
-        self.w_mj = self.engine.w_idle      # input shaft in neutral [rad/s]
-        self.w_ice = self.engine.w_idle     # engine side of the clutch [rad/s]
-        self.locked = True                  # clutch locked (engine side moves with w_mj)
-        self.slip_sign = 1.0                # slip direction when an overload breaks the lock
-        self.U_filt = self.em.k_a * self.engine.w_idle   # (3.5) at the idle back-EMF [V]
-        self.soc = self.buffer.SoC_init
-        self.T_batt = p["environment"]["T_amb"]
-        self.m_fuel = self.fueltank.m_fuel_init
-        self.distance = 0.0
-        # inputs held over a tick
-        self.gear, self.ctrl = 0, 1.0
-        self.ice_controller = 0.0
-        self.U_em = 0.0
-        self.T_brake_control = 0.0
-        self.slope, self.rho_air, self.T_amb = 0.0, self.environment.rho_air, self.T_batt
-        # outputs of the tick's first sub-step
-        self.T_ice = self.T_clutch = self.T_brake = self.fuel_rate = 0.0
-        self.energy = dict.fromkeys(ENERGY_TERMS, 0.0)
+        self.S = record({
+            "w_w": 0.0,                     # wheel speed [rad/s]
+            "w_mj": eng.w_idle,             # input shaft in neutral [rad/s]
+            "w_ice": eng.w_idle,            # engine side of the clutch [rad/s]
+            "locked": True,                 # clutch locked (engine side moves with w_mj)
+            "slip_sign": 1.0,               # slip direction when an overload breaks the lock
+            "U_filt": E.k_a * eng.w_idle,   # (3.5) at the idle back-EMF [V]
+            "soc": self.buffer.SoC_init,
+            "T_batt": float(p["environment"]["T_amb"]),
+            "m_fuel": self.fueltank.m_fuel_init,
+            "distance": 0.0,
+            # inputs held over a tick
+            "gear": 0, "ctrl": 1.0, "ice_controller": 0.0, "U_em": 0.0,
+            "T_brake_control": 0.0, "slope": 0.0,
+            "rho_air": 0.0, "T_amb": float(p["environment"]["T_amb"]),
+            # outputs of the tick's first sub-step
+            "T_ice": 0.0, "T_clutch": 0.0, "T_brake": 0.0, "fuel_rate": 0.0,
+            "energy": [0.0] * len(ENERGY_TERMS)})
 
-    # -- kinematics -----------------------------------------------------------------
-    def total_ratio(self) -> float:
-        return self.gearbox.ratio(self.gear) * self.chassis.u_final
-
-    def mass(self) -> float:
-        return self.chassis.m_init - (self.fueltank.m_fuel_init - self.m_fuel)
-
-    def _w_mj(self) -> float:
-        return self.total_ratio() * self.w_w if self.gear else self.w_mj
-
-    def _electrics(self, w_em: float) -> tuple[float, float, float, float, float]:
-        em, bat = self.em, self.buffer
-        T_em = em.torque(self.U_filt, w_em)
-        I_em = em.current(T_em)
-        E = bat.open_circuit_voltage(self.soc)
-        R = bat.resistance()
-        I_b = em.battery_current(I_em, self.U_filt, E, R)
-        U_b = E - R * I_b
-        return T_em, I_em, I_b, (U_b if U_b > 0.0 else 0.0), E   # U_batt = max{0, .}
-
-    def sense(self) -> Sensed:
-        w_mj = self._w_mj()
-        w_em = self.mj.w_em(w_mj)
-        T_em, I_em, I_b, U_b, _ = self._electrics(w_em)
-        return Sensed(w_mj if self.locked else self.w_ice, w_em,
-                      self.w_w * self.chassis.u_final, self.w_w, self.w_w * self.chassis.r_w,
-                      T_em, I_em, I_b, U_b)
+    @property
+    def energy(self) -> dict[str, float]:
+        return dict(zip(ENERGY_TERMS, self.S["energy"].tolist()))
 
     def kinetic_energy(self) -> float:
-        J_e = self.engine.J + self.clutch.J
-        J_m = self.gearbox.inertia(self.gear) + self.em.J * self.mj.u_em ** 2
-        w_mj = self._w_mj()
-        w_ice = w_mj if self.locked else self.w_ice
-        return 0.5 * (self.mass() * self.chassis.r_w ** 2 * self.w_w ** 2
-                      + J_m * w_mj ** 2 + J_e * w_ice ** 2)
+        return kinetic_energy(self.V, self.S)
 
-    # -- inputs of a tick -----------------------------------------------------------
-    def set_inputs(self, gear: int, ctrl: float, ice_controller: float, U_em: float,
-                   T_brake_control: float, slope: float, rho_air: float, T_amb: float) -> None:
-        if ctrl <= 0.0 and self.locked:
-            self._unlock()
-        if gear != self.gear:
-            self._change_gear(gear)
-        self.ctrl = ctrl
-        self.ice_controller, self.U_em, self.T_brake_control = ice_controller, U_em, T_brake_control
-        self.slope, self.rho_air, self.T_amb = slope, rho_air, T_amb
 
-    def _unlock(self, T_carried: float = 0.0) -> None:
-        self.w_ice = self._w_mj()
-        self.locked = False
-        self.slip_sign = 1.0 if T_carried >= 0.0 else -1.0
+# -- kinematics -----------------------------------------------------------------------
+@kernel
+def total_ratio(V, gear):
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    return gearbox.ratio(gb, gear) * ch.u_final
 
-    def _change_gear(self, gear: int) -> None:
-        """Synchroniser: the input shaft takes the new ratio's speed, momentum kept."""
-        ke0 = self.kinetic_energy()
-        w_mj = self._w_mj()
-        J_m = self.gearbox.inertia(self.gear) + self.em.J * self.mj.u_em ** 2
-        if self.locked:
-            J_m += self.engine.J + self.clutch.J
-        J_v = self.mass() * self.chassis.r_w ** 2
-        self.gear = gear
+
+@kernel
+def mass(V, S):
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    return ch.m_init - (ft.m_fuel_init - S.m_fuel)
+
+
+@kernel
+def w_mj_of(V, S):
+    return total_ratio(V, S.gear) * S.w_w if S.gear else S.w_mj
+
+
+@kernel
+def electrics(V, S, w_em):
+    """(T_em, I_em, I_batt, U_batt, E_oc) at the state's U_filt and SoC."""
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    T_em = em.torque(E, S.U_filt, w_em)
+    I_em = em.current(E, T_em)
+    E_oc = buffer.open_circuit_voltage(bat, S.soc)
+    R = buffer.resistance(bat)
+    I_b = em.battery_current(E, I_em, S.U_filt, E_oc, R)
+    U_b = E_oc - R * I_b
+    return T_em, I_em, I_b, (U_b if U_b > 0.0 else 0.0), E_oc   # U_batt = max{0, .}
+
+
+@kernel
+def sense(V, S):
+    """True signals that depend on the state only, at the start of a tick:
+    (w_ice, w_em, w_gb, w_w, v, T_em, I_em, I_batt, U_batt)."""
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    w_mj = w_mj_of(V, S)
+    w_em = mj.w_em(mj_, w_mj)
+    T_em, I_em, I_b, U_b, _ = electrics(V, S, w_em)
+    return (w_mj if S.locked else S.w_ice, w_em, S.w_w * ch.u_final, S.w_w,
+            S.w_w * ch.r_w, T_em, I_em, I_b, U_b)
+
+
+@kernel
+def kinetic_energy(V, S):
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    J_e = eng.J + cl.J
+    J_m = gearbox.inertia(gb, S.gear) + E.J * (mj_.u_em * mj_.u_em)
+    w_mj = w_mj_of(V, S)
+    w_ice = w_mj if S.locked else S.w_ice
+    return 0.5 * (mass(V, S) * (ch.r_w * ch.r_w) * (S.w_w * S.w_w) + J_m * (w_mj * w_mj)
+                  + J_e * (w_ice * w_ice))
+
+
+# -- inputs of a tick -----------------------------------------------------------------
+@kernel
+def set_inputs(V, S, gear, ctrl, ice_controller, U_em, T_brake_control, slope, rho_air,
+               T_amb):
+    if ctrl <= 0.0 and S.locked:
+        unlock(V, S, 0.0)
+    if gear != S.gear:
+        change_gear(V, S, gear)
+    S.ctrl = ctrl
+    S.ice_controller, S.U_em, S.T_brake_control = ice_controller, U_em, T_brake_control
+    S.slope, S.rho_air, S.T_amb = slope, rho_air, T_amb
+
+
+@kernel
+def unlock(V, S, T_carried):
+    S.w_ice = w_mj_of(V, S)
+    S.locked = False
+    S.slip_sign = 1.0 if T_carried >= 0.0 else -1.0
+
+
+@kernel
+def change_gear(V, S, gear):
+    """Synchroniser: the input shaft takes the new ratio's speed, momentum kept."""
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    ke0 = kinetic_energy(V, S)
+    w_mj = w_mj_of(V, S)
+    J_m = gearbox.inertia(gb, S.gear) + E.J * (mj_.u_em * mj_.u_em)
+    if S.locked:
+        J_m += eng.J + cl.J
+    J_v = mass(V, S) * (ch.r_w * ch.r_w)
+    S.gear = gear
+    if gear:
+        Gr = total_ratio(V, gear)
+        S.w_w = (J_v * S.w_w + Gr * J_m * w_mj) / (J_v + Gr * Gr * J_m)
+    else:
+        S.w_mj = w_mj
+    S.energy[SYNC_LOSS] += ke0 - kinetic_energy(V, S)
+
+
+# -- solver ---------------------------------------------------------------------------
+@kernel
+def advance(V, S, dt, substeps):
+    """Integrate the plant over one tick with ``substeps`` explicit steps."""
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    h = dt / substeps
+    aU = 1.0 - math.exp(-h / E.tau_U)      # exact step of 1/(0.1 s + 1), input held
+    gear, ctrl, ic = S.gear, S.ctrl, S.ice_controller
+    u_f, r_w, u_em = ch.u_final, ch.r_w, mj_.u_em
+    Gr = gearbox.ratio(gb, gear) * u_f
+    J_e = eng.J + cl.J
+    J_m = gearbox.inertia(gb, gear) + E.J * u_em * u_em
+    En = S.energy
+    unlock_now = False
+    dw_ice = 0.0
+    for k in range(substeps):
+        m = mass(V, S)
+        w_w = S.w_w
+        w_mj = Gr * w_w if gear else S.w_mj
+        locked = S.locked
+        w_ice = w_mj if locked else S.w_ice
+        w_em = mj.w_em(mj_, w_mj)
+        T_em, I_em, I_b, U_b, E_oc = electrics(V, S, w_em)
+        T_ice = engine.torque(eng, ic, w_ice)
+        mdot = engine.fuel_rate(eng, ic, w_ice)
+        if locked:
+            T_c = T_ice
+        else:
+            dw = w_ice - w_mj
+            T_c = clutch.slip_torque(cl, ctrl, dw if dw != 0.0 else S.slip_sign)
+        T_mj = mj.torque(mj_, T_em, T_c)
+        T_loss = gearbox.loss_torque(gb, gear, w_mj)
+        T_drag, T_roll, T_slope = chassis.resistance(ch, w_w, m, S.slope, S.rho_air)
+        T_br = chassis.brake_torque(ch, S.T_brake_control, w_w)
+        J_side = J_m + (J_e if locked else 0.0)
         if gear:
-            Gr = self.total_ratio()
-            self.w_w = (J_v * self.w_w + Gr * J_m * w_mj) / (J_v + Gr * Gr * J_m)
+            T_gb = gearbox.output_torque(gb, gear, T_mj, T_loss)
+            dw_w = (T_gb * u_f - T_drag - T_br - T_roll - T_slope) \
+                / (m * r_w * r_w + J_side * Gr * Gr)            # (3.12.3) chassis
+            dw_mj = Gr * dw_w
+            P_gb = T_mj * w_mj - T_gb * u_f * w_w
         else:
-            self.w_mj = w_mj
-        self.energy["sync_loss"] += ke0 - self.kinetic_energy()
-
-    # -- solver ---------------------------------------------------------------------
-    def advance(self, dt: float, substeps: int) -> None:
-        """Integrate the plant over one tick with ``substeps`` explicit steps."""
-        eng, cl, gb, ch, bat, em, mj = (self.engine, self.clutch, self.gearbox, self.chassis,
-                                        self.buffer, self.em, self.mj)
-        h = dt / substeps
-        aU = 1.0 - math.exp(-h / em.tau_U)     # exact step of 1/(0.1 s + 1), input held
-        gear, ctrl, ic = self.gear, self.ctrl, self.ice_controller
-        u_f, r_w, u_em = ch.u_final, ch.r_w, mj.u_em
-        Gr = gb.ratio(gear) * u_f
-        J_e = eng.J + cl.J
-        J_m = gb.inertia(gear) + em.J * u_em * u_em
-        E = self.energy
-        for k in range(substeps):
-            m = self.mass()
-            w_w = self.w_w
-            w_mj = Gr * w_w if gear else self.w_mj
-            locked = self.locked
-            w_ice = w_mj if locked else self.w_ice
-            w_em = mj.w_em(w_mj)
-            T_em, I_em, I_b, U_b, E_oc = self._electrics(w_em)
-            T_ice = eng.torque(ic, w_ice)
-            mdot = eng.fuel_rate(ic, w_ice)
-            if locked:
-                T_c = T_ice
-            else:
-                dw = w_ice - w_mj
-                T_c = cl.slip_torque(ctrl, dw if dw != 0.0 else self.slip_sign)
-            T_mj = mj.torque(T_em, T_c)
-            T_loss = gb.loss_torque(gear, w_mj)
-            T_drag, T_roll, T_slope = ch.resistance(w_w, m, self.slope, self.rho_air)
-            T_br = ch.brake_torque(self.T_brake_control, w_w)
-            J_side = J_m + (J_e if locked else 0.0)
-            if gear:
-                T_gb = gb.output_torque(gear, T_mj, T_loss)
-                dw_w = (T_gb * u_f - T_drag - T_br - T_roll - T_slope) \
-                    / (m * r_w * r_w + J_side * Gr * Gr)            # (3.12.3) chassis
-                dw_mj = Gr * dw_w
-                P_gb = T_mj * w_mj - T_gb * u_f * w_w
-            else:
-                dw_w = (-T_drag - T_br - T_roll - T_slope) / (m * r_w * r_w)
-                dw_mj = (T_mj - T_loss) / J_side
-                P_gb = T_loss * w_mj
-            if locked:
-                T_c = T_ice - J_e * dw_mj        # torque the locked clutch carries
-                unlock = abs(T_c) > cl.capacity(ctrl)
-            else:
-                dw_ice = (T_ice - T_c) / J_e
-                E["clutch_loss"] += h * T_c * (w_ice - w_mj)
-            if k == 0:
-                self.T_ice, self.T_clutch, self.T_brake, self.fuel_rate = T_ice, T_c, T_br, mdot
-            # energy flows over the step
-            E["fuel"] += h * mdot * eng.H
-            E["chem"] += h * E_oc * I_b
-            E["ice_shaft"] += h * T_ice * w_ice
-            E["em_shaft"] += h * T_em * w_em
-            E["dc"] += h * U_b * I_b
-            E["engine_loss"] += h * eng.loss_power(ic, w_ice)
-            E["battery_loss"] += h * (E_oc - U_b) * I_b
-            E["gearbox_loss"] += h * P_gb
-            E["brake_loss"] += h * T_br * w_w
-            E["roll_loss"] += h * T_roll * w_w
-            E["drag_loss"] += h * T_drag * w_w
-            E["slope_work"] += h * T_slope * w_w
-            # explicit step of the states
-            self.w_w = w_w + h * dw_w
-            self.distance += h * w_w * r_w
-            if not gear:
-                self.w_mj = w_mj + h * dw_mj
-            self.U_filt += aU * (self.U_em - self.U_filt)
-            self.soc += h * bat.d_soc(I_b)
-            self.T_batt += h * bat.d_temperature(I_b, self.T_batt, self.T_amb)
-            self.m_fuel += h * self.fueltank.d_mass(mdot)
-            if locked:
-                if unlock:
-                    self._unlock(T_c)
-            else:
-                self.w_ice = max(0.0, w_ice + h * dw_ice)
-                if ctrl > 0.0:
-                    self._maybe_lock(w_ice - w_mj, J_e, J_m, Gr, m * r_w * r_w)
-
-    def _maybe_lock(self, dw_before: float, J_e: float, J_m: float, Gr: float,
-                    J_v: float) -> None:
-        w_mj = self._w_mj()
-        dw = self.w_ice - w_mj
-        crossed = (dw > 0.0) != (dw_before > 0.0) and dw_before != 0.0
-        closing = abs(dw) < self.clutch.slip_speed and abs(dw) < abs(dw_before)
-        if not (crossed or closing):     # an overloaded clutch keeps slipping
-            return
-        ke0 = self.kinetic_energy()
-        J_d = J_m + (J_v / (Gr * Gr) if self.gear else 0.0)    # driveline at the join
-        w = (J_e * self.w_ice + J_d * w_mj) / (J_e + J_d)        # momentum kept
-        if self.gear:
-            self.w_w = w / Gr
+            dw_w = (-T_drag - T_br - T_roll - T_slope) / (m * r_w * r_w)
+            dw_mj = (T_mj - T_loss) / J_side
+            P_gb = T_loss * w_mj
+        if locked:
+            T_c = T_ice - J_e * dw_mj        # torque the locked clutch carries
+            unlock_now = abs(T_c) > clutch.capacity(cl, ctrl)
         else:
-            self.w_mj = w
-        self.locked = True
-        self.energy["clutch_loss"] += ke0 - self.kinetic_energy()
+            dw_ice = (T_ice - T_c) / J_e
+            En[CLUTCH_LOSS] += h * T_c * (w_ice - w_mj)
+        if k == 0:
+            S.T_ice, S.T_clutch, S.T_brake, S.fuel_rate = T_ice, T_c, T_br, mdot
+        # energy flows over the step
+        En[FUEL] += h * mdot * eng.H
+        En[CHEM] += h * E_oc * I_b
+        En[ICE_SHAFT] += h * T_ice * w_ice
+        En[EM_SHAFT] += h * T_em * w_em
+        En[DC] += h * U_b * I_b
+        En[ENGINE_LOSS] += h * engine.loss_power(eng, ic, w_ice)
+        En[BATTERY_LOSS] += h * (E_oc - U_b) * I_b
+        En[GEARBOX_LOSS] += h * P_gb
+        En[BRAKE_LOSS] += h * T_br * w_w
+        En[ROLL_LOSS] += h * T_roll * w_w
+        En[DRAG_LOSS] += h * T_drag * w_w
+        En[SLOPE_WORK] += h * T_slope * w_w
+        # explicit step of the states
+        S.w_w = w_w + h * dw_w
+        S.distance += h * w_w * r_w
+        if not gear:
+            S.w_mj = w_mj + h * dw_mj
+        S.U_filt += aU * (S.U_em - S.U_filt)
+        S.soc += h * buffer.d_soc(bat, I_b)
+        S.T_batt += h * buffer.d_temperature(bat, I_b, S.T_batt, S.T_amb)
+        S.m_fuel += h * fueltank.d_mass(ft, mdot)
+        if locked:
+            if unlock_now:
+                unlock(V, S, T_c)
+        else:
+            S.w_ice = max(0.0, w_ice + h * dw_ice)
+            if ctrl > 0.0:
+                maybe_lock(V, S, w_ice - w_mj, J_e, J_m, Gr, m * r_w * r_w)
 
 
-MODEL = ConceptParallelMild2Std
+@kernel
+def maybe_lock(V, S, dw_before, J_e, J_m, Gr, J_v):
+    eng, ft, cl, mj_, gb, ch, bat, E = V
+    w_mj = w_mj_of(V, S)
+    dw = S.w_ice - w_mj
+    crossed = (dw > 0.0) != (dw_before > 0.0) and dw_before != 0.0
+    closing = abs(dw) < cl.slip_speed and abs(dw) < abs(dw_before)
+    if not (crossed or closing):     # an overloaded clutch keeps slipping
+        return
+    ke0 = kinetic_energy(V, S)
+    J_d = J_m + (J_v / (Gr * Gr) if S.gear else 0.0)    # driveline at the join
+    w = (J_e * S.w_ice + J_d * w_mj) / (J_e + J_d)        # momentum kept
+    if S.gear:
+        S.w_w = w / Gr
+    else:
+        S.w_mj = w
+    S.locked = True
+    S.energy[CLUTCH_LOSS] += ke0 - kinetic_energy(V, S)

@@ -11,63 +11,73 @@ from __future__ import annotations
 
 import math
 
-from plant_sim.models.base import ElectricMotor, Params
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "electricmotor"
 
 
-class ElectricMotorQuasistatic2(ElectricMotor):
-    def __init__(self, p: Params):
-        self.k_i, self.k_a, self.R_em = p["k_i"], p["k_a"], p["R_em"]
-        self.k_i_c, self.k_a_c, self.R_em_c = p["k_i"], p["k_a"], p["R_em"]
-        self.P_max = p["P_max"]
-        self.tau_U = p["tau_U"]
-        self.I_max = p["I_batt_max"]
-        self.U_min = p["U_batt_min"]
-        self.w_guard = p["w_guard"]
-        self.J = p["J_em"]
-        self.k_pe = p["k_pe"]
-
-    def local_controller(self, T_em_req: float, w_em_sens: float, U_batt_sens: float) -> float:
-        U_b = max(U_batt_sens, 0.0)
-        w = w_em_sens
-        if abs(w) < self.w_guard:           # (3.1)-(3.2) divide by w_em_sens
-            upper, lower = U_b, -U_b
-        else:
-            # (P_max + k_a k_i / R w^2) R / (k_i w)  =  P_max R / (k_i w) + k_a w, with |w|
-            # so that the limits keep their order when the shaft turns backwards
-            aw = abs(w)
-            lim = (self.P_max + self.k_a_c * self.k_i_c / self.R_em_c * aw * aw) \
-                * self.R_em_c / (self.k_i_c * aw)
-            upper = min(U_b, lim)           # (3.1)
-            lower = max(-U_b, -lim)         # (3.2)
-        U_temp = T_em_req * self.R_em_c / self.k_i_c + self.k_a_c * w   # (3.3), see above
-        if U_temp < lower:                  # (3.4)
-            return lower
-        if U_temp >= upper:
-            return upper
-        return U_temp
-
-    def power_electronics(self, U_em_control: float) -> float:
-        return self.k_pe * U_em_control     # fault f_pe: k_pe != 1 (4.1)
-
-    def torque(self, U_filt: float, w_em: float) -> float:
-        return (U_filt * self.k_i - w_em * self.k_a * self.k_i) / self.R_em   # (2.3)
-
-    def current(self, T_em: float) -> float:
-        return T_em / self.k_i
-
-    def battery_current(self, I_em: float, U_filt: float, E_oc: float, R_batt: float) -> float:
-        # (2.4) I_batt = I_em |U_filt| / max(0.1, U_batt) with U_batt = E_oc - R_batt I_batt:
-        # R I^2 - E I + P = 0, P = I_em |U_filt|; the root near P / E is the physical one.
-        P = I_em * abs(U_filt)
-        if E_oc <= self.U_min:
-            I = P / self.U_min
-        else:
-            disc = E_oc * E_oc - 4.0 * R_batt * P
-            I = E_oc / (2.0 * R_batt) if disc < 0.0 else 2.0 * P / (E_oc + math.sqrt(disc))
-            if E_oc - R_batt * I < self.U_min:
-                I = P / self.U_min
-        lim = self.I_max                    # |I_batt| <= 300 A, torque not limited (3.5)
-        return lim if I > lim else (-lim if I < -lim else I)
+def parameters(p: Params) -> np.record:
+    k_i, k_a, R = float(p["k_i"]), float(p["k_a"]), float(p["R_em"])
+    return record({"k_i": k_i, "k_a": k_a, "R_em": R, "k_i_c": k_i, "k_a_c": k_a, "R_em_c": R,
+                   "P_max": float(p["P_max"]), "tau_U": float(p["tau_U"]),
+                   "I_max": float(p["I_batt_max"]), "U_min": float(p["U_batt_min"]),
+                   "w_guard": float(p["w_guard"]), "J": float(p["J_em"]),
+                   "k_pe": float(p["k_pe"])})
 
 
-MODEL = ElectricMotorQuasistatic2
+@kernel
+def local_controller(P, T_em_req, w_em_sens, U_batt_sens):
+    """U_em_control [V]."""
+    U_b = max(U_batt_sens, 0.0)
+    w = w_em_sens
+    if abs(w) < P.w_guard:              # (3.1)-(3.2) divide by w_em_sens
+        upper, lower = U_b, -U_b
+    else:
+        # (P_max + k_a k_i / R w^2) R / (k_i w)  =  P_max R / (k_i w) + k_a w, with |w|
+        # so that the limits keep their order when the shaft turns backwards
+        aw = abs(w)
+        lim = (P.P_max + P.k_a_c * P.k_i_c / P.R_em_c * aw * aw) * P.R_em_c / (P.k_i_c * aw)
+        upper = min(U_b, lim)           # (3.1)
+        lower = max(-U_b, -lim)         # (3.2)
+    U_temp = T_em_req * P.R_em_c / P.k_i_c + P.k_a_c * w   # (3.3), see above
+    if U_temp < lower:                  # (3.4)
+        return lower
+    if U_temp >= upper:
+        return upper
+    return U_temp
+
+
+@kernel
+def power_electronics(P, U_em_control):
+    """Voltage applied to the machine, U_em [V]."""
+    return P.k_pe * U_em_control        # fault f_pe: k_pe != 1 (4.1)
+
+
+@kernel
+def torque(P, U_filt, w_em):
+    return (U_filt * P.k_i - w_em * P.k_a * P.k_i) / P.R_em   # (2.3)
+
+
+@kernel
+def current(P, T_em):
+    """Machine current I_em [A]."""
+    return T_em / P.k_i
+
+
+@kernel
+def battery_current(P, I_em, U_filt, E_oc, R_batt):
+    """I_batt [A], solved with the battery's U_batt = E_oc - R_batt * I_batt."""
+    # (2.4) I_batt = I_em |U_filt| / max(0.1, U_batt) with U_batt = E_oc - R_batt I_batt:
+    # R I^2 - E I + P = 0, P = I_em |U_filt|; the root near P / E is the physical one.
+    Pw = I_em * abs(U_filt)
+    if E_oc <= P.U_min:
+        I = Pw / P.U_min
+    else:
+        disc = E_oc * E_oc - 4.0 * R_batt * Pw
+        I = E_oc / (2.0 * R_batt) if disc < 0.0 else 2.0 * Pw / (E_oc + math.sqrt(disc))
+        if E_oc - R_batt * I < P.U_min:
+            I = Pw / P.U_min
+    lim = P.I_max                       # |I_batt| <= 300 A, torque not limited (3.5)
+    return lim if I > lim else (-lim if I < -lim else I)

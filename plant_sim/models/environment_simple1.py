@@ -3,34 +3,36 @@ ambient pressure and temperature."""
 
 from __future__ import annotations
 
-from plant_sim.cycles import Cycle
-from plant_sim.models.base import Conditions, Environment, Params
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "environment"
 
 
-class EnvironmentSimple1(Environment):
-    def __init__(self, p: Params, cycle: Cycle):
-        self.p_amb = p["p_amb"]
-        self.T_amb = p["T_amb"]
-        self.rho_air = p["p_amb"] / (p["R_air"] * p["T_amb"])   # ideal gas
-        self._t = cycle.time_s.tolist()
-        self._v = cycle.speed_mps.tolist()
-        self._a = cycle.slope_rad.tolist()
-        self._i = 0
-
-    def conditions(self, t_s: float) -> Conditions:
-        t, i = self._t, self._i
-        if t_s < t[i]:
-            i = 0
-        while i + 2 < len(t) and t[i + 1] <= t_s:
-            i += 1
-        if t_s >= t[-1]:
-            v, a = self._v[-1], self._a[-1]
-        else:
-            f = (t_s - t[i]) / (t[i + 1] - t[i])
-            v = self._v[i] + f * (self._v[i + 1] - self._v[i])
-            a = self._a[i] + f * (self._a[i + 1] - self._a[i])
-        self._i = i
-        return Conditions(max(0.0, v), a, self.p_amb, self.T_amb, self.rho_air)
+def parameters(p: Params) -> np.record:
+    return record({"p_amb": float(p["p_amb"]), "T_amb": float(p["T_amb"]),
+                   "rho_air": p["p_amb"] / (p["R_air"] * p["T_amb"])})   # ideal gas
 
 
-MODEL = EnvironmentSimple1
+def state(p: Params) -> np.record:
+    return record({"i": 0})          # the cycle segment of the last call
+
+
+@kernel
+def conditions(P, S, time_s, speed_mps, slope_rad, t_s):
+    """(v_ref [m/s], slope [rad], p_amb [Pa], T_amb [K], rho_air [kg/m^3]) at t_s on the
+    cycle (time_s, speed_mps, slope_rad), linearly interpolated."""
+    t, i = time_s, S.i
+    if t_s < t[i]:
+        i = 0
+    while i + 2 < len(t) and t[i + 1] <= t_s:
+        i += 1
+    if t_s >= t[-1]:
+        v, a = speed_mps[-1], slope_rad[-1]
+    else:
+        f = (t_s - t[i]) / (t[i + 1] - t[i])
+        v = speed_mps[i] + f * (speed_mps[i + 1] - speed_mps[i])
+        a = slope_rad[i] + f * (slope_rad[i + 1] - slope_rad[i])
+    S.i = i
+    return max(0.0, v), a, P.p_amb, P.T_amb, P.rho_air

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
-from plant_sim.models.base import FuelTank, Params
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "fueltank"
 
 
-class FuelTankSimple1(FuelTank):
-    def __init__(self, p: Params):
-        self.m_fuel_init = p["m_fuel_init"]
-
-    def d_mass(self, fuel_rate: float) -> float:
-        return -max(0.0, fuel_rate)     # m_fueltank = int -max(0, mdot_f) dt
+def parameters(p: Params) -> np.record:
+    return record({"m_fuel_init": float(p["m_fuel_init"])})
 
 
-MODEL = FuelTankSimple1
+@kernel
+def d_mass(P, fuel_rate):
+    """Rate of change of the fuel in the tank [kg/s]."""
+    return -max(0.0, fuel_rate)     # m_fueltank = int -max(0, mdot_f) dt

@@ -3,34 +3,40 @@
 
 from __future__ import annotations
 
-from plant_sim.models.base import Gearbox, Params
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "gearbox"
 
 
-class GearboxManual1(Gearbox):
-    def __init__(self, p: Params):
-        self.ratios = list(p["ratios"])
-        self.n_gears = len(self.ratios)
-        self.eta_pos = p["eta"]
-        self.eta_neg = 1.0 / p["eta"]
-        self.J_gb = p["J_gb"]
-        self.T_loss0, self.c_loss = p["T_loss0"], p["c_loss"]
-        self.w_fade = p["w_loss_fade"]
-
-    def ratio(self, gear: int) -> float:
-        return self.ratios[gear - 1] if gear > 0 else 0.0
-
-    def inertia(self, gear: int) -> float:
-        return self.J_gb
-
-    def loss_torque(self, gear: int, w_in: float) -> float:
-        # T_gb,loss = f(gear, w): constant plus proportional term (2.14), fading to 0 at rest
-        fade = w_in / self.w_fade
-        fade = -1.0 if fade < -1.0 else (1.0 if fade > 1.0 else fade)
-        return self.T_loss0 * fade + self.c_loss * w_in
-
-    def output_torque(self, gear: int, T_in: float, T_loss: float) -> float:
-        eta = self.eta_pos if T_in > T_loss else self.eta_neg     # (3.12.3)
-        return (T_in - T_loss) * eta * self.ratios[gear - 1]       # T_gb = (T_mj - T_loss) eta u_gb
+def parameters(p: Params) -> np.record:
+    return record({"ratios": [float(r) for r in p["ratios"]], "n_gears": len(p["ratios"]),
+                   "eta_pos": float(p["eta"]), "eta_neg": 1.0 / p["eta"],
+                   "J_gb": float(p["J_gb"]), "T_loss0": float(p["T_loss0"]),
+                   "c_loss": float(p["c_loss"]), "w_fade": float(p["w_loss_fade"])})
 
 
-MODEL = GearboxManual1
+@kernel
+def ratio(P, gear):
+    return P.ratios[gear - 1] if gear > 0 else 0.0
+
+
+@kernel
+def inertia(P, gear):
+    """Input-referred gearbox inertia [kg m^2]."""
+    return P.J_gb
+
+
+@kernel
+def loss_torque(P, gear, w_in):
+    # T_gb,loss = f(gear, w): constant plus proportional term (2.14), fading to 0 at rest
+    fade = w_in / P.w_fade
+    fade = -1.0 if fade < -1.0 else (1.0 if fade > 1.0 else fade)
+    return P.T_loss0 * fade + P.c_loss * w_in
+
+
+@kernel
+def output_torque(P, gear, T_in, T_loss):
+    eta = P.eta_pos if T_in > T_loss else P.eta_neg     # (3.12.3)
+    return (T_in - T_loss) * eta * P.ratios[gear - 1]    # T_gb = (T_mj - T_loss) eta u_gb

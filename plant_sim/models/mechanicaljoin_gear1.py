@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
-from plant_sim.models.base import MechanicalJoin, Params
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "mechanicaljoin"
 
 
-class MechanicalJoinGear1(MechanicalJoin):
-    def __init__(self, p: Params):
-        self.u_em = p["u_em"]
-
-    def torque(self, T_em: float, T_clutch: float) -> float:
-        return T_em * self.u_em + T_clutch      # T_mj = T_em u_em + T_clutch (3.12.3)
-
-    def w_em(self, w_mj: float) -> float:
-        return self.u_em * w_mj                 # w_out = w_em / u_em (2.12)
+def parameters(p: Params) -> np.record:
+    return record({"u_em": float(p["u_em"])})
 
 
-MODEL = MechanicalJoinGear1
+@kernel
+def torque(P, T_em, T_clutch):
+    return T_em * P.u_em + T_clutch      # T_mj = T_em u_em + T_clutch (3.12.3)
+
+
+@kernel
+def w_em(P, w_mj):
+    return P.u_em * w_mj                 # w_out = w_em / u_em (2.12)

@@ -4,47 +4,56 @@ at every gear change."""
 
 from __future__ import annotations
 
-from plant_sim.models.base import DriverOutput, Params, VehicleDriver
+import numpy as np
+
+from plant_sim.models.base import Params, kernel, record
+
+FAMILY = "driver"
 
 
-class VehicleDriverSimple1(VehicleDriver):
-    def __init__(self, p: Params, v_ref0: float = 0.0):
-        self.K_p, self.K_i = p["K_p"], p["K_i"]
-        self.shift_time = p["shift_clutch_time"]
-        self.eps = p["eps_speed"]
-        self.up = p["upshift_speed"]      # up[g-1]: speed to shift up into gear g
-        self.down = p["downshift_speed"]  # down[g-1]: speed to shift down out of gear g
-        self.n_gears = len(self.up)
-        self.integral = 0.0
-        self.gear = 1 if v_ref0 > self.eps else 0   # first gear from the reference speed
-        self.shift_timer = 0.0
-
-    def _select_gear(self, v_ref: float, v: float) -> int:
-        g = self.gear
-        if g == 0:
-            return 1 if v_ref > self.eps else 0
-        if g == 1 and v_ref <= self.eps and v < self.down[1]:
-            return 0
-        while g < self.n_gears and v > self.up[g]:     # skip gears the speed is past
-            g += 1
-        while g >= 2 and v < self.down[g - 1]:
-            g -= 1
-        return g
-
-    def step(self, dt: float, v_ref: float, v: float) -> DriverOutput:
-        e = v_ref - v                                   # (3.12.1)
-        self.integral += e * dt                         # no anti-windup (2.2.1)
-        pi = self.K_p * e + self.K_i * self.integral
-        pi = -1.0 if pi < -1.0 else (1.0 if pi >= 1.0 else pi)
-        if self.shift_timer > 0.0:
-            self.shift_timer = max(0.0, self.shift_timer - dt)
-        else:
-            g = self._select_gear(v_ref, v)
-            if g != self.gear:
-                self.gear = g
-                self.shift_timer = self.shift_time
-        clutch = 0.0 if self.shift_timer > 0.0 else 1.0
-        return DriverOutput(max(pi, 0.0), -min(pi, 0.0), self.gear, clutch)
+def parameters(p: Params, v_ref0: float = 0.0) -> np.record:
+    return record({"K_p": float(p["K_p"]), "K_i": float(p["K_i"]),
+                   "shift_time": float(p["shift_clutch_time"]), "eps": float(p["eps_speed"]),
+                   "up": [float(v) for v in p["upshift_speed"]],       # up[g-1]: into gear g
+                   "down": [float(v) for v in p["downshift_speed"]],   # down[g-1]: out of g
+                   "n_gears": len(p["upshift_speed"])})
 
 
-MODEL = VehicleDriverSimple1
+def state(p: Params, v_ref0: float = 0.0) -> np.record:
+    return record({"integral": 0.0,
+                   "gear": 1 if v_ref0 > p["eps_speed"] else 0,   # first gear from v_ref
+                   "shift_timer": 0.0})
+
+
+@kernel
+def select_gear(P, gear, v_ref, v):
+    g = gear
+    if g == 0:
+        return 1 if v_ref > P.eps else 0
+    if g == 1 and v_ref <= P.eps and v < P.down[1]:
+        return 0
+    while g < P.n_gears and v > P.up[g]:     # skip gears the speed is past
+        g += 1
+    while g >= 2 and v < P.down[g - 1]:
+        g -= 1
+    return g
+
+
+@kernel
+def step(P, S, dt, v_ref, v):
+    """Advance one controller period with reference and actual speed [m/s]: returns the
+    accelerator and brake pedals [0..1], the gear (0 = neutral) and the clutch control
+    (1 = engaged, 0 = pedal pressed)."""
+    e = v_ref - v                                   # (3.12.1)
+    S.integral += e * dt                            # no anti-windup (2.2.1)
+    pi = P.K_p * e + P.K_i * S.integral
+    pi = -1.0 if pi < -1.0 else (1.0 if pi >= 1.0 else pi)
+    if S.shift_timer > 0.0:
+        S.shift_timer = max(0.0, S.shift_timer - dt)
+    else:
+        g = select_gear(P, S.gear, v_ref, v)
+        if g != S.gear:
+            S.gear = g
+            S.shift_timer = P.shift_time
+    clutch = 0.0 if S.shift_timer > 0.0 else 1.0
+    return max(pi, 0.0), -min(pi, 0.0), S.gear, clutch
