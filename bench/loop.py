@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import can
 import numpy as np
@@ -58,13 +58,17 @@ def _publisher(db, run: RunResult) -> Publisher:
 
 def decode_run(run: RunResult, timeout_ticks: int | None = None) -> tuple[Com, list[Tick]]:
     """A run's frames packed and unpacked at once (truckbus.batch: bit for bit cantools'
-    frames and values); Com takes them one by one, in the order the plant sends them."""
+    frames and values); Com takes them whole where every frame is accepted
+    (``Com.accept_run``), or else one by one, in the order the plant sends them."""
     db = load_database()
     pub = _publisher(db, run)
     com = Com(db, timeout_ticks or load_calibration()["com"]["timeout_ticks"])
+    frames = [(m, *BatchCodec(m).decode(data)) for m, data in pub.frame_arrays(run.data)]
+    ticks = com.accept_run([(m, v, c.tolist(), r.tolist()) for m, v, c, r in frames])
+    if ticks is not None:
+        return com, ticks
     decoded = []
-    for m, data in pub.frame_arrays(run.data):
-        values, crc_ok, in_range = BatchCodec(m).decode(data)
+    for m, values, crc_ok, in_range in frames:
         rows = [dict(zip(values, v)) for v in zip(*values.values())]
         decoded.append([(m, v, c, ok) for v, c, ok in zip(rows, crc_ok.tolist(), in_range.tolist())])
     ticks = []
@@ -75,63 +79,34 @@ def decode_run(run: RunResult, timeout_ticks: int | None = None) -> tuple[Com, l
     return com, ticks + com.flush()
 
 
-def redecode(base: tuple[Com, list[Tick]], base_run: RunResult,
-             run: RunResult) -> tuple[Com, list[Tick]] | None:
-    """The ticks of ``run`` from those of ``base_run`` (its ``decode_run``), when the two
-    differ only in some signals' values and every frame of both is accepted: Com then
-    assembles the same ticks with the same counters, and only those values differ, so
-    only the messages that carry them are decoded again. None where that does not hold
-    (a refused frame, a gap): then decode the run whole."""
-    com, ticks = base
-    n = len(base_run.data)
-    if len(ticks) != n or any(com.refused.values()) or com.timeouts or com.outages:
-        return None
-    pub = _publisher(load_database(), run)
-    differ = set(np.flatnonzero((base_run.data != run.data).any(axis=0)).tolist())
-    changed = {name for name, i in pub.columns.items() if i in differ}
-    new: dict[str, list] = {}
-    for m, data in pub.frame_arrays(run.data):
-        mine = changed & {s.name for s in m.signals}
-        if mine:
-            values, crc_ok, in_range = BatchCodec(m).decode(data)
-            if not (crc_ok.all() and in_range.all()):
-                return None
-            new.update({name: values[name] for name in mine})
-    return com, [replace(t, values={**t.values, **{k: v[t.tick] for k, v in new.items()}})
-                 for t in ticks]
-
-
 def run_shared(scenario: Scenario, systems, calibration: dict | None = None,
                noise_of: dict[int, dict] | None = None) -> dict[int, Trace]:
     """Every system in ``systems`` on one plant run of ``scenario``: the ECU never feeds
     back into the plant. ``noise_of[system]``, when given, is the sensor noise that system
     sees; noises that differ only in sensors the plant does not read share the run
-    (plant_sim.simulator.with_noise), and its frames are decoded whole once
-    (``redecode``). Each system's Ecu takes the decoded ticks as it
+    (plant_sim.simulator.with_noise); each noise's frames are decoded once. Each system's
+    Ecu takes the decoded ticks as it
     takes them from its own Com (``diagnose``; the frames it would send change nothing
     it computes)."""
     db = load_database()
     cal = calibration or load_calibration()
     run = Simulator(scenario).run()
     noise_of = noise_of or {s: scenario.noise for s in systems}
-    decoded: dict[str, tuple[Com, list[Tick]]] = {}
-    base = base_run = None                      # the first noise's run, decoded whole
-    out = {}
+    sharing: dict[str, list[int]] = {}           # the systems that see the same noise
     for system in systems:
-        key = json.dumps(noise_of[system], sort_keys=True)
-        if key not in decoded:
-            seen = run if noise_of[system] == scenario.noise else with_noise(run, noise_of[system])
-            again = redecode(base, base_run, seen) if base is not None else None
-            decoded[key] = again or decode_run(seen, cal["com"]["timeout_ticks"])
-            if base is None:
-                base, base_run = decoded[key], seen
-        com, ticks = decoded[key]
-        ecu = Ecu(db, cal, system, com=com)
-        rec = _Recorder(ecu)
-        for t in ticks:
-            ecu.diagnose(t)
-        out[system] = rec.trace(ecu)
-    return out
+        sharing.setdefault(json.dumps(noise_of[system], sort_keys=True), []).append(system)
+    out = {}
+    for group in sharing.values():
+        noise = noise_of[group[0]]
+        seen = run if noise == scenario.noise else with_noise(run, noise)
+        com, ticks = decode_run(seen, cal["com"]["timeout_ticks"])
+        for system in group:
+            ecu = Ecu(db, cal, system, com=com)
+            rec = _Recorder(ecu)
+            for t in ticks:
+                ecu.diagnose(t)
+            out[system] = rec.trace(ecu)
+    return {system: out[system] for system in systems}
 
 
 class _Recorder:

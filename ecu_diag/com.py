@@ -90,6 +90,40 @@ class Com:
             done += self._complete()
         return done
 
+    def accept_run(self, frames: list[tuple]) -> list[Tick] | None:
+        """The ticks of a run's frames decoded at once (truckbus.batch), given as
+        [(message, {signal: values over the ticks}, crc_ok, in_range)] in this Com's message
+        order. Where this Com is fresh, every frame passes its checks, each tick's frames
+        share its alive counter, the counter steps by one a tick and the tick numbers count
+        up from the first, these are the ticks ``accept`` assembles frame by frame, and the
+        state it leaves is the same (tests/test_batch_codec.py). Otherwise None, and
+        nothing has changed: take the frames one by one."""
+        if self.ticks or self._counter is not None or [m.name for m, *_ in frames] != self.names:
+            return None
+        if not all(all(crc_ok) and all(in_range) for _, _, crc_ok, in_range in frames):
+            return None
+        counter = frames[0][1]["alive_counter"]
+        n = len(counter)
+        raw = next((v["tick"] for _, v, _, _ in frames if "tick" in v), None)
+        if (n == 0 or raw is None or any(v["alive_counter"] != counter for _, v, _, _ in frames)
+                or any((b - a) & 0x0F != 1 for a, b in zip(counter, counter[1:]))
+                or raw[-1] - raw[0] != n - 1 or any(b - a != 1 for a, b in zip(raw, raw[1:]))):
+            return None
+        columns = {}
+        for m, values, _, _ in frames:
+            columns.update((k, values[k]) for k in self._keys[m.name])
+        keys = list(self.values)
+        none: frozenset[str] = frozenset()
+        ticks = [Tick(tick, dict(zip(keys, row)), self._all, none)
+                 for tick, row in enumerate(zip(*(columns[k] for k in keys)), start=raw[0])]
+        self.values = dict(ticks[-1].values)
+        self.ticks = n
+        self.last_seen = dict.fromkeys(self.names, raw[-1])
+        self._timed_out = set()
+        self._last_tick, self._last_counter = raw[-1], counter[-1]
+        self.checker.last_counter.update((self._ids[name], counter[-1]) for name in self.names)
+        return ticks
+
     def flush(self) -> list[Tick]:
         """Hand on a tick still being assembled (at the end of a run)."""
         return self._complete() if self._counter is not None else []

@@ -153,13 +153,47 @@ def test_a_value_that_is_not_a_number_is_refused_as_cantools_refuses_it():
         BatchCodec(m).encode(values, np.arange(3))
 
 
-def test_a_run_seen_through_other_noise_decodes_to_the_ticks_a_whole_decode_gives():
-    from bench.loop import decode_run, redecode
-    run = Simulator(build("a", {"cycle": "ftp75", "seed": 8, "duration_s": 40.0,
-                                "noise": {"w_gb": {"additive_power": 0.05}}})).run()
-    other = with_noise(run, {})
-    base = decode_run(run)
-    com, ticks = redecode(base, run, other)
-    whole_com, whole = decode_run(other)
-    assert ticks == whole and ticks != base[1]
-    assert com.refused == whole_com.refused and com.ticks == whole_com.ticks
+COM_STATE = ("values", "ticks", "last_seen", "_timed_out", "_last_tick", "_last_counter",
+             "refused", "timeouts", "outages", "_counter", "_frames", "_tick")
+
+
+def _com_state(com):
+    return [getattr(com, a) for a in COM_STATE] + [dict(com.checker.last_counter)]
+
+
+def test_a_run_taken_whole_gives_the_ticks_and_state_of_its_frames_one_by_one():
+    import can
+
+    from bench.loop import _publisher, decode_run
+    from ecu_diag.com import Com
+    run = Simulator(build("a", {"cycle": "ftp75", "seed": 9, "duration_s": 40.0})).run()
+    whole_com, whole = decode_run(run, 40)
+    com, ticks = Com(DB, 40), []
+    arrays = _publisher(DB, run).frame_arrays(run.data)
+    for k in range(len(run.data)):
+        for m, data in arrays:
+            ticks += com.receive(can.Message(arbitration_id=m.frame_id, is_extended_id=True,
+                                             data=bytes(data[k])))
+    ticks += com.flush()
+    assert len(whole) == len(run.data) and whole == ticks
+    assert _com_state(whole_com) == _com_state(com)
+
+
+def test_a_run_with_a_refused_frame_is_not_taken_whole_and_changes_nothing():
+    from bench.loop import _publisher
+    from ecu_diag.com import Com
+    run = Simulator(build("a", {"cycle": "ftp75", "seed": 9, "duration_s": 5.0})).run()
+    frames = [(m, *BatchCodec(m).decode(d)) for m, d in _publisher(DB, run).frame_arrays(run.data)]
+    com = Com(DB, 40)
+    before = _com_state(com)
+    crc_ok = frames[2][2].tolist()
+    crc_ok[100] = False                      # one frame's CRC fails
+    bad = [(m, v, (crc_ok if i == 2 else c.tolist()), r.tolist())
+           for i, (m, v, c, r) in enumerate(frames)]
+    assert com.accept_run(bad) is None and _com_state(com) == before
+    skipped = [(m, {**v, "tick": v["tick"][:50] + [t + 1 for t in v["tick"][50:]]}
+                if "tick" in v else v, c.tolist(), r.tolist()) for m, v, c, r in frames]
+    assert com.accept_run(skipped) is None and _com_state(com) == before   # a gap
+    good = [(m, v, c.tolist(), r.tolist()) for m, v, c, r in frames]
+    assert com.accept_run(good) is not None
+    assert com.accept_run(good) is None                  # only a fresh Com takes a run whole

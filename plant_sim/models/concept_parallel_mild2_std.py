@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from plant_sim import models
 from plant_sim.models import (buffer_simple2 as buffer, chassis_simple4 as chassis,
