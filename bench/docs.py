@@ -275,6 +275,12 @@ def benchmarks(bench: dict | None) -> str:
                         f"path, {_median_of(ev['repeat'])}; 100 FTP75 seeds on {ev['workers']} "
                         f"workers: {w['projected_100_seeds_min']:.1f} min projected | "
                         f"{ev['targets']['projected_100_seeds_min']} |")
+        if "evaluation" in ev:
+            e = ev["evaluation"]
+            rows.append(f"| the evaluation itself: {e['seeds']} fault-free FTP75 seeds × 3 systems "
+                        f"through `evaluate` on {ev['workers']} workers (`bench_evaluate.py`) | "
+                        f"{e['wall_min']:.2f} min wall, {e['runs']} runs, {e['failed']} failed | "
+                        f"{ev['targets']['evaluation_min']} |")
         sp = ev["parts_s"]
         rows.append(f"| where a shared job's time goes, {ev['seconds']:.0f} s of FTP75 "
                     f"(`bench_evaluate.py`) | plant {sp['plant']:.2f} s "

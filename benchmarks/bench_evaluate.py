@@ -12,19 +12,25 @@ and where a shared job's time goes: the plant, decoding its frames once, each sy
 diagnosis.
 
 Prints the median of --repeat runs of each, its speed-up over ``bus``, and the projected
-wall time of 100 fault-free FTP75 seeds on --workers processes. Target: 100 x 3 runs in
-<= 10 min on this 2-core machine.
+wall time of 100 fault-free FTP75 seeds on --workers processes. Then it runs that
+evaluation itself (``--evaluation-seeds``, 100 by default, 0 to skip): the whole FTP75,
+seeds 1..N, three systems, through ``bench.evaluate.evaluate`` on --workers processes, and
+prints its wall time. Target: 100 x 3 runs in <= 10 min on this 2-core machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from bench.docs import write_figures
+from bench.evaluate import evaluate
 from bench.loop import decode_run, run_loop, run_shared
+from bench.plan import simple_study
 from bench.scenarios import SYSTEM_NOISE
 from ecu_diag.calibration import load_calibration
 from ecu_diag.ecu import Ecu
@@ -80,11 +86,28 @@ def parts(seconds: float, seed: int) -> dict[str, float]:
     return out
 
 
+def evaluation(seeds: int, workers: int) -> dict:
+    """The real evaluation of fault-free FTP75 (scenarios/paper/fault_free.toml), seeds
+    1..seeds, three systems, on ``workers`` processes: its wall time and what it found."""
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / "paper" / "fault_free.toml"
+    study = replace(simple_study([1, 2, 3], [scenario], list(range(1, seeds + 1))),
+                    name="fault_free_ftp75", figures=False)
+    with tempfile.TemporaryDirectory() as report:
+        t0 = time.perf_counter()
+        rows, failures = evaluate([study], Path(report), workers=workers)
+        wall = time.perf_counter() - t0
+    return {"seeds": seeds, "runs": len(rows), "failed": len(failures),
+            "false_alarms": sum(r["false_alarm"] for r in rows),
+            "wall_s": round(wall, 1), "wall_min": round(wall / 60, 2)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2, help="for the projection")
+    ap.add_argument("--evaluation-seeds", type=int, default=100, metavar="N",
+                    help="then run the evaluation of N fault-free FTP75 seeds (0: skip)")
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
     args = ap.parse_args()
     walls: dict[str, list[float]] = {}
@@ -113,10 +136,18 @@ def main() -> None:
                                            "diagnose_system2", "diagnose_system3")}
     print("a shared job: " + ", ".join(f"{k} {v:.2f} s" for k, v in split.items()))
     print(f"plant alone: {med['plant']:.2f} s, {rt:.0f}x real time (target >= 1000x)")
-    write_figures(args.json, "evaluate", {
-        "seconds": args.seconds, "repeat": args.repeat, "workers": args.workers,
-        "ways": rows, "parts_s": split, "plant_realtime_factor": round(rt, 1),
-        "targets": {"projected_100_seeds_min": "<= 10 min", "plant_realtime_factor": ">= 1000x"}})
+    figures = {"seconds": args.seconds, "repeat": args.repeat, "workers": args.workers,
+               "ways": rows, "parts_s": split, "plant_realtime_factor": round(rt, 1),
+               "targets": {"projected_100_seeds_min": "<= 10 min",
+                           "evaluation_min": "<= 10 min for 100 seeds",
+                           "plant_realtime_factor": ">= 1000x"}}
+    if args.evaluation_seeds > 0:
+        ev = evaluation(args.evaluation_seeds, args.workers)
+        print(f"evaluation of {ev['seeds']} fault-free FTP75 seeds x 3 systems on {args.workers} "
+              f"workers: {ev['wall_min']:.2f} min wall ({ev['runs']} runs, {ev['failed']} failed, "
+              f"{ev['false_alarms']} with a false alarm; target <= 10 min for 100 seeds)")
+        figures["evaluation"] = ev
+    write_figures(args.json, "evaluate", figures)
 
 
 if __name__ == "__main__":
