@@ -54,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("-c", "--channel", help="python-can channel, e.g. ws://127.0.0.1:54701/, vcan0")
     run.add_argument("-b", "--bitrate", type=int, help="bitrate for interfaces that set one")
     run.add_argument("--stop-after-idle", type=float, metavar="S",
-                     help="finish after S seconds without frames")
+                     help="finish after S seconds without frames, counted from the first "
+                     "frame (it waits for the plant to start)")
     rep = sub.add_parser("replay", help="diagnose a candump -L log offline and compare the "
                          "ECU frames with the logged ones")
     rep.add_argument("log", type=Path)

@@ -44,7 +44,7 @@ def run_live(ecu: Ecu, bus: can.BusABC, stop_after_idle: float | None,
     dog = Watchdog(com["tick_period"], com["timeout_ticks"], com["realtime_ratio"])
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     t_start = time.perf_counter()
-    last_frame = time.perf_counter()
+    last_frame = None                    # the idle time counts from the first frame
     try:
         while not stop.is_set():
             msg = bus.recv(timeout=0.005)
@@ -54,6 +54,8 @@ def run_live(ecu: Ecu, bus: can.BusABC, stop_after_idle: float | None,
                 for out in ecu.on_frame(msg):
                     bus.send(out)
                 dog.saw(now, ecu.last_tick)
+                continue
+            if last_frame is None:
                 continue
             silent = now - last_frame
             if dog.armed and silent > dog.timeout_s:

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import ast
 import json
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -20,7 +22,7 @@ MAY_IMPORT = {"truckbus": set(), "plant_sim": {"truckbus"}, "ecu_diag": {"truckb
 # the one arrow upwards: ecu-diag's off-board sub-commands load the bench when asked for
 LAZY = {("ecu_diag/cli.py", "bench")}
 NOT_AT_RUN_TIME = ("plant_sim", "bench", "faultdiagnosistoolbox", "sympy", "matplotlib",
-                   "scipy", "numpy")
+                   "scipy", "numpy", "numba")
 
 
 def _imports(path: Path) -> list[tuple[str, bool]]:
@@ -61,11 +63,20 @@ _PROBE = textwrap.dedent("""
 """)
 
 
-def _loaded_by(tmp_path: Path, *args: str) -> set[str]:
+def _loaded_by(tmp_path: Path, *args: str, stop_after_s: float | None = None) -> set[str]:
+    """The top-level modules ``ecu-diag ARGS`` has loaded when it exits (stopped with
+    SIGTERM after ``stop_after_s``, if given)."""
     out = tmp_path / "modules.json"
-    p = subprocess.run([sys.executable, "-c", _PROBE, str(out), *args], capture_output=True,
-                       text=True, timeout=120, cwd=ROOT)
-    assert p.returncode == 0, p.stderr
+    p = subprocess.Popen([sys.executable, "-c", _PROBE, str(out), *args],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        if stop_after_s is not None:
+            time.sleep(stop_after_s)
+            p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=120)
+    finally:
+        p.kill()
+    assert p.returncode == 0, err
     return {m.split(".")[0] for m in json.loads(out.read_text())}
 
 
@@ -86,7 +97,7 @@ def test_ecu_replay_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path, 
 
 def test_ecu_run_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path):
     loaded = _loaded_by(tmp_path, "run", "--system", "3", "-i", "virtual", "-c", "layers",
-                        "--stop-after-idle", "0.2")
+                        stop_after_s=3.0)
     assert {"ecu_diag", "truckbus", "can"} <= loaded
     assert not loaded & set(NOT_AT_RUN_TIME)
 
