@@ -7,6 +7,13 @@ all gears. J_k is MARGIN times the largest CUSUM quantity T_k any calibration ru
 reaches with that nu. Calibration
 runs use seeds reserved for calibration (CALIBRATION_SEEDS), never the evaluation
 seeds, and never a fault scenario.
+
+A robust system (``robust = true``) is calibrated on the design set instead: fault-free
+draws across the operating envelope (bench/data/envelope.toml: cycles, grades, energy
+management, the plant off the model) with their own noise seeds (DESIGN_SEED_BASE + i),
+apart from the evaluation's seeds and draws. The same rule then applies to what a
+residual exceeds its bound by, max(0, |r_k| - bound_k), and J_k to the CUSUM with
+nu_k + bound_k; the values go to nu_robust and J_robust.
 """
 
 from __future__ import annotations
@@ -19,11 +26,16 @@ import numpy as np
 
 from ecu_diag.calibration import load_calibration
 from ecu_diag.cusum import cusum_step
-from bench.loop import run_loop
-from bench.scenarios import fault_free
+from bench.draws import draw_scenario, load_envelope
+from bench.loop import run_loop, run_shared
+from bench.scenarios import SYSTEM_NOISE, fault_free
+from plant_sim.scenario import build
 from plant_sim.progress import ProgressBar
 
 CALIBRATION_SEEDS = (1001, 1002, 1003, 1004, 1005)
+DESIGN_SEED_BASE = 200_000     # the design draws' noise seeds: apart from 1..100 and 100000..
+DESIGN_STUDY = "design"        # the draws' name: other draws than any evaluation study's
+DESIGN_DRAWS = tuple(range(40))
 QUANTILE = 0.99
 MARGIN = 2.0
 MIN_TICKS = 800           # 10 s of valid ticks for a gear's own percentile
@@ -40,12 +52,28 @@ def _residuals(args):
     return tr.r, tr.valid, tr.test_names, tr.gear
 
 
+def design_scenario(system: int, i: int):
+    """Design draw i: a fault-free scenario drawn across the envelope, System ``system``'s
+    noise, seed DESIGN_SEED_BASE + i."""
+    env = load_envelope()
+    raw, _ = draw_scenario(env, DESIGN_STUDY, i, DESIGN_SEED_BASE, faults=False)
+    return build(f"design draw {i}", {**raw, "noise": SYSTEM_NOISE[system]}, env.base_dir)
+
+
+def _design_residuals(args):
+    """A design draw's residuals, with what each exceeds its bound by."""
+    system, i, path = args
+    tr = run_shared(design_scenario(system, i), [system], _uncalibrated(system, path))[system]
+    return np.maximum(np.abs(tr.r) - tr.bound, 0.0), tr.valid, tr.test_names, tr.gear
+
+
 def _uncalibrated(system: int, path: Path) -> dict:
     """The calibration at ``path`` with every test of ``system`` unable to alarm: the
     residuals are computed with the model and settings that will be written back."""
     cal = load_calibration(path)
     for t in cal[f"system{system}"]["tests"].values():
         t["nu"], t["J"] = 0.0, 1e300          # residuals only, no alarm
+        t["nu_robust"], t["J_robust"] = 0.0, 1e300
     return cal
 
 
@@ -72,32 +100,44 @@ def derive(runs) -> dict[str, tuple[list[float], float]]:
 
 def calibrate(system: int, seeds, path: Path, show_progress: bool = False,
               workers: int = 2) -> dict[str, tuple[float, float]]:
-    """Runs with the calibration at ``path`` and writes nu and J into the same file."""
-    progress = ProgressBar("calibration runs") if show_progress else None
+    """Runs with the calibration at ``path`` and writes nu and J into the same file: on
+    the calibration seeds, or for a robust system on design draws 0 .. len(seeds) - 1."""
+    robust = bool(load_calibration(path)[f"system{system}"].get("robust", False))
+    progress = ProgressBar("design runs" if robust else "calibration runs") if show_progress else None
+    work = _design_residuals if robust else _residuals
     with ProcessPoolExecutor(max_workers=workers) as pool:
         runs = []
-        for i, res in enumerate(pool.map(_residuals, [(system, s, path) for s in seeds])):
+        for i, res in enumerate(pool.map(work, [(system, s, path) for s in seeds])):
             runs.append(res)
             if progress:
                 progress(i + 1, len(seeds))
     values = derive(runs)
-    write(system, values, seeds, path)
+    write(system, values, seeds, path, robust)
     return values
 
 
-def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path: Path) -> None:
-    """Set nu and J of each test in the calibration file, keeping everything else."""
+def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path: Path,
+          robust: bool = False) -> None:
+    """Set nu and J (robust: nu_robust and J_robust) of each test in the calibration file,
+    keeping everything else."""
     path = Path(path)
     lines = path.read_text().splitlines()
-    src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free |r| per gear (no gear, "
-           f"1..{N_GEARS}; seeds {', '.join(map(str, seeds))})")
+    if robust:
+        nu_key, J_key = "nu_robust", "J_robust"
+        src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free max(0, |r| - bound) per "
+               f"gear (no gear, 1..{N_GEARS}) on design draws 0..{len(seeds) - 1} of "
+               f"bench/data/envelope.toml (seeds {', '.join(str(DESIGN_SEED_BASE + i) for i in seeds)})")
+    else:
+        nu_key, J_key = "nu", "J"
+        src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free |r| per gear (no gear, "
+               f"1..{N_GEARS}; seeds {', '.join(map(str, seeds))})")
     for test, (nu, J) in values.items():
         header = f"[system{system}.tests.{test}]"
         i = lines.index(header)
         j = i + 1
         while j < len(lines) and not lines[j].startswith("["):
             j += 1
-        body = [ln for ln in lines[i + 1:j] if not re.match(r"(nu|J) = ", ln)]
+        body = [ln for ln in lines[i + 1:j] if not re.match(rf"({nu_key}|{J_key}) = ", ln)]
         # blank lines and comments after the table's last key belong to what follows
         end = len(body)
         while end and (not body[end - 1].strip() or body[end - 1].lstrip().startswith("#")):
@@ -105,8 +145,8 @@ def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path
         body, trailer = body[:end], [ln for ln in body[end:] if ln.strip()]
         unit = UNITS[system][test]
         table = ", ".join(f"{v:.4g}" for v in nu)
-        body += [f'nu = {{ value = [{table}], unit = "{unit}", source = "{src}" }}',
-                 f'J = {{ value = {J:.6g}, unit = "{unit} (CUSUM sum)", source = '
+        body += [f'{nu_key} = {{ value = [{table}], unit = "{unit}", source = "{src}" }}',
+                 f'{J_key} = {{ value = {J:.6g}, unit = "{unit} (CUSUM sum)", source = '
                  f'"ecu-diag calibrate: {MARGIN:g} x the largest fault-free T" }}', ""]
         body += trailer
         lines[i + 1:j] = body

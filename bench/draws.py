@@ -103,8 +103,10 @@ def road(rng: np.random.Generator, env: Envelope, length_m: float) -> dict:
     return {"distance_m": d, "grade_percent": g}
 
 
-def draw_scenario(env: Envelope, study: str, i: int) -> tuple[dict, dict]:
-    """Draw ``i`` of ``study``: (the scenario table, what was drawn)."""
+def draw_scenario(env: Envelope, study: str, i: int, seed_base: int = SEED_BASE,
+                  faults: bool = True) -> tuple[dict, dict]:
+    """Draw ``i`` of ``study``: (the scenario table, what was drawn); its noise seed is
+    seed_base + i, and without ``faults`` every draw is fault-free."""
     rng = np.random.default_rng([zlib.crc32(json.dumps([study, i]).encode())])
     cycle_name = env.cycles[int(rng.integers(len(env.cycles)))]
     cycle = load_cycle(cycle_name, env.base_dir)
@@ -118,11 +120,11 @@ def draw_scenario(env: Envelope, study: str, i: int) -> tuple[dict, dict]:
         p = round(float(rng.uniform(-pct, pct)), 3)
         off[key] = p
         vehicle.setdefault(sec, {})[name] = float(params[sec][name].value) * (1 + p / 100)
-    raw = {"name": f"{study}-{i}", "cycle": cycle_name, "seed": SEED_BASE + i,
+    raw = {"name": f"{study}-{i}", "cycle": cycle_name, "seed": seed_base + i,
            "road": road(rng, env, cycle.distance_km * 1000.0), "vehicle": vehicle}
     draw = {"index": i, "cycle": Path(cycle_name).stem, "mismatch_percent": off,
             **{k: v for k, v in vehicle.get("controller", {}).items()}}
-    if rng.uniform() < env.fault_share:
+    if rng.uniform() < env.fault_share and faults:
         fault = sorted(env.faults)[int(rng.integers(len(env.faults)))]
         lo, hi = env.start_fraction
         start = round(float(rng.uniform(lo, hi)) * cycle.duration_s, 2)

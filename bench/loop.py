@@ -30,6 +30,7 @@ _channels = itertools.count()
 class Trace:
     tick: np.ndarray          # ECU tick numbers
     r: np.ndarray             # residuals, ticks x tests
+    bound: np.ndarray         # their bounds (robust tests; else 0)
     T: np.ndarray             # CUSUM quantities
     valid: np.ndarray         # bool
     alarm: np.ndarray         # bool
@@ -117,13 +118,14 @@ class _Recorder:
         ecu.tick_listeners.append(self.take)
 
     def take(self, tick: int, o) -> None:
-        self.rows.append((tick, [(x["r"], x["T"], x["valid"], x["alarm"]) for x in o.tests],
-                          o.candidates, o.gear))
+        self.rows.append((tick, [(x["r"], x["T"], x["valid"], x["alarm"], x["bound"])
+                                 for x in o.tests], o.candidates, o.gear))
 
     def trace(self, ecu: Ecu) -> Trace:
         d = ecu.diagnoser
-        tests = np.array([t for _, t, _, _ in self.rows], dtype=float).reshape(-1, d.n_tests, 4)
-        return Trace(np.array([r[0] for r in self.rows]), tests[:, :, 0], tests[:, :, 1],
+        tests = np.array([t for _, t, _, _ in self.rows], dtype=float).reshape(-1, d.n_tests, 5)
+        return Trace(np.array([r[0] for r in self.rows]), tests[:, :, 0], tests[:, :, 4],
+                     tests[:, :, 1],
                      tests[:, :, 2].astype(bool), tests[:, :, 3].astype(bool),
                      np.array([r[2] for r in self.rows]), np.array([r[3] for r in self.rows]),
                      d.test_names, d.faults, d.J, ecu.dt,

@@ -37,7 +37,7 @@ SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
                  3: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_batt_sens_a",
                      "f_U_batt_sens_b", "f_w_gb_sens"]}
 STUDY_KEYS = {"name", "systems", "scenarios", "seeds", "fault_time_s", "after_fault_s",
-              "magnitudes", "mismatch_percent", "envelope", "draws", "figures"}
+              "magnitudes", "mismatch_percent", "envelope", "draws", "figures", "diagnosis"}
 VARIATIONS = ("fault_time_s", "magnitudes", "mismatch_percent", "envelope")
 
 
@@ -54,6 +54,7 @@ class Job:
     noise_of: dict = field(default_factory=dict)   # {system: the sensor noise it sees}
     draw: dict = field(default_factory=dict)    # what the study varied for this run
     figure: bool = False           # draw its figures (first seed of a scenario)
+    robust: bool | None = None     # every system robust or not; None: as the calibration says
     id: str = ""
 
     def build(self):
@@ -76,6 +77,7 @@ class Study:
     draws: int = 0
     figures: bool = True
     vehicle: dict = field(default_factory=dict)   # parameter overrides of every run
+    diagnosis: str | None = None   # "robust" or "nominal" for every system; None: the calibration's
 
 
 def scenario_files(paths) -> list[Path]:
@@ -137,7 +139,7 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
                 s0 = min(group)
                 jobs.append(Job(study.name, sorted(group), {**raw, "noise": group[s0]},
                                 str(env.base_dir), group, draw))
-        return _identify(jobs, calibration_digest)
+        return _identify(jobs, calibration_digest, study)
     for path in study.scenarios:
         sc = load_scenario(path)                      # a bad file fails here, by name
         raw = {**tomllib.loads(path.read_text()), "name": sc.name}
@@ -175,13 +177,15 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
                     r_g = {**r, "noise": group[min(group)]}
                     jobs.append(Job(study.name, sorted(group), r_g, str(path.parent.resolve()),
                                     group, d, figure=study.figures and n == 0 and change == {}))
-    return _identify(jobs, calibration_digest)
+    return _identify(jobs, calibration_digest, study)
 
 
-def _identify(jobs: list[Job], calibration_digest: str) -> list[Job]:
+def _identify(jobs: list[Job], calibration_digest: str, study: Study) -> list[Job]:
     for j in jobs:
+        j.robust = None if study.diagnosis is None else study.diagnosis == "robust"
         key = json.dumps([j.study, j.systems, j.scenario, {str(k): v for k, v in j.noise_of.items()},
-                          j.draw, calibration_digest], sort_keys=True)
+                          j.draw, calibration_digest] + ([j.robust] if j.robust is not None else []),
+                         sort_keys=True)
         j.id = hashlib.sha1(key.encode()).hexdigest()[:16]
     return jobs
 
@@ -227,7 +231,11 @@ def load_plan(path: Path) -> list[Study]:
             raise PlanError(f"{w}.figures: expected true or false, got {s['figures']!r}")
         if ("draws" in s) != ("envelope" in s):
             raise PlanError(f"{w}: envelope and draws go together")
-        st = Study(name, [int(x) for x in systems], [], [], figures=s.get("figures", True))
+        diagnosis = s.get("diagnosis")
+        if diagnosis not in (None, "robust", "nominal"):
+            raise PlanError(f'{w}.diagnosis: expected "robust" or "nominal", got {diagnosis!r}')
+        st = Study(name, [int(x) for x in systems], [], [], figures=s.get("figures", True),
+                   diagnosis=diagnosis)
         if "envelope" in s:
             if not isinstance(s["envelope"], str):
                 raise PlanError(f"{w}.envelope: expected the path of an envelope file")

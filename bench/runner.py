@@ -26,8 +26,13 @@ def run_job(job: Job, calibration: dict) -> dict:
     from bench.evaluate import summarize
     from bench.loop import run_shared
     sc = job.build()
+    if job.robust is not None:                 # the study's diagnosis for every system
+        calibration = {**calibration, **{f"system{s}": {**calibration[f"system{s}"],
+                                                        "robust": job.robust}
+                                         for s in job.systems}}
     traces = run_shared(sc, job.systems, calibration, job.noise_of)
     rows = [{"study": job.study, "job": job.id, **summarize(traces[s], sc, s), "draw": job.draw,
+             "robust": bool(calibration[f"system{s}"].get("robust", False)),
              "scenario_table": job.scenario} for s in job.systems]
     return {"rows": rows, "traces": traces if job.figure else {}}
 

@@ -121,7 +121,11 @@ MODEL = {
         "k1": NON_NEGATIVE, "k2": NON_NEGATIVE, "k3": NON_NEGATIVE, "k4": NON_NEGATIVE,
         "Pi_max": NON_NEGATIVE, "p_me0g": NON_NEGATIVE, "H_l": POSITIVE, "w_stop": POSITIVE},
 }
-_COMMON = {"faults": Names(), "latch_alarms": Flag()}
+# model.bounds, optional: the plant's parameters within (1 +- bound) of the model's, which
+# a robust system's tests absorb; below 1/2, since the bounds divide by 1 - bound
+BOUND = Number(0.0, hi=0.5, optional=True)
+BOUNDS = {"R_em": BOUND, "k_i": BOUND, "k_a": BOUND, "R_i": BOUND}
+_COMMON = {"faults": Names(), "latch_alarms": Flag(), "robust": Flag()}
 # the settings of the dynamic tests, (4.3)-(4.7); input_tau_s = 0 is the spec: no input filter
 _DYNAMIC = {"alpha": POSITIVE, "engaged_delay_s": NON_NEGATIVE, "cusum_holdoff_s": NON_NEGATIVE,
             "reinit_tau_s": POSITIVE, "input_tau_s": NON_NEGATIVE, "U_filt_min": NON_NEGATIVE}
@@ -134,6 +138,7 @@ SYSTEMS = {
 # nu (gear table or number) is checked apart: its length follows model.ratios;
 # lowpass_tau_s = 0 means no low-pass, as leaving it out
 TEST = {"faults": Names(), "J": Number(0.0, above=True, optional=True),
+        "J_robust": Number(0.0, above=True, optional=True),
         "lowpass_tau_s": Number(0.0, optional=True), "enabled": Flag()}
 
 
@@ -183,6 +188,13 @@ def check(cal: dict) -> None:
     if len(model["U_oc_table"]) != len(model["soc_table"]):
         raise Invalid("model.U_oc_table", f"expected {len(model['soc_table'])} numbers, one for "
                                           f"each model.soc_table breakpoint, got {len(model['U_oc_table'])}")
+    if "bounds" in model:
+        bounds = _table("model.bounds", model["bounds"])
+        unknown = sorted(set(bounds) - set(BOUNDS))
+        if unknown:
+            raise Invalid(f"model.bounds.{unknown[0]}", f"not a bounded parameter; expected one "
+                                                        f"of {', '.join(BOUNDS)}")
+        _walk(bounds, BOUNDS, "model.bounds")
     n_gears = len(model["ratios"])
     dtc = _section(cal, "dtc")
     needed = {COMM_DTC: "the ECU sets it on a plant-frame timeout"}
@@ -203,8 +215,9 @@ def check(cal: dict) -> None:
             if other:
                 raise Invalid(f"{key}.faults", f"{other[0]} is not a fault of {name} "
                                                f"({', '.join(faults)})")
-            if "nu" in entry:
-                _nu(f"{key}.nu", entry["nu"], n_gears)
+            for nu in ("nu", "nu_robust"):
+                if nu in entry:
+                    _nu(f"{key}.{nu}", entry[nu], n_gears)
     for name, why in needed.items():
         if name not in dtc:
             raise Invalid(f"dtc.{name}", f"missing ({why})")

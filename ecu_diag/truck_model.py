@@ -33,3 +33,14 @@ def battery_current(P: float, E_oc: float, R: float, U_min: float, I_max: float)
         disc = E_oc * E_oc - 4.0 * R * P
         I = E_oc / (2.0 * R) if disc < 0.0 else 2.0 * P / (E_oc + math.sqrt(disc))
     return I_max if I > I_max else (-I_max if I < -I_max else I)
+
+
+def battery_current_bound(I_em: float, w_em: float, I_b: float, E_oc: float, R: float,
+                          k_a: float, R_pack: float, d_R: float, d_ka: float, d_Ri: float,
+                          U_min: float) -> float:
+    """How far I_batt = P / U, P = I_em |I_em R + k_a w_em|, U = E_oc - R_pack I_batt, can
+    be from ``I_b`` with R, k_a and R_pack within (1 +- d) of the model's, to first order:
+    (dP + I^2 R_pack d_Ri) / (U - R_pack |I|), dP = |I_em| (|I_em| R d_R + |w_em| k_a d_ka)."""
+    dP = abs(I_em) * (abs(I_em) * R * d_R + abs(w_em) * k_a * d_ka)
+    U = E_oc - R_pack * I_b - R_pack * abs(I_b)
+    return (dP + I_b * I_b * R_pack * d_Ri) / (U if U > U_min else U_min)

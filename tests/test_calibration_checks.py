@@ -88,15 +88,19 @@ def test_replay_refuses_a_bad_calibration_with_one_line_naming_file_and_key(
     assert p.stdout == "" and not report.exists()
 
 
-def test_tests_without_nu_and_J_load_but_their_system_is_refused_until_calibrated(tmp_path, plant_log):
+@pytest.mark.parametrize("system, other, nu, J", [(2, 1, "nu", "J"), (1, 2, "nu_robust", "J_robust")])
+def test_tests_without_nu_and_J_load_but_their_system_is_refused_until_calibrated(
+        tmp_path, plant_log, system, other, nu, J):
+    """System 2 runs the spec's tests (nu, J); System 1 is robust (nu_robust, J_robust)."""
     from ecu_diag.calibration import load_calibration
 
-    cal = _edited(tmp_path, _table("system1.tests.T3", "nu") + r"\nJ = .*$", r"\1")
-    assert "nu" not in load_calibration(cal)["system1"]["tests"]["T3"]
-    p = _run("replay", str(plant_log), "--system", "1", "--calibration", str(cal))
+    cal = _edited(tmp_path, _table(f"system{system}.tests.T2", nu) + rf"\n{J} = .*$", r"\1")
+    assert nu not in load_calibration(cal)[f"system{system}"]["tests"]["T2"]
+    p = _run("replay", str(plant_log), "--system", str(system), "--calibration", str(cal))
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert "system1 tests T3 have no nu and J; run ecu-diag calibrate --system 1" in p.stderr
-    assert _run("replay", str(plant_log), "--system", "2", "--calibration", str(cal)).returncode == 0
+    assert (f"system{system} tests T2 have no {nu} and {J}; run ecu-diag calibrate "
+            f"--system {system}") in p.stderr
+    assert _run("replay", str(plant_log), "--system", str(other), "--calibration", str(cal)).returncode == 0
 
 
 def test_evaluate_refuses_a_bad_calibration_before_any_run(tmp_path):

@@ -46,13 +46,23 @@ class DiagnosisSystem:
         self.structure = {t: tests[t]["faults"] for t in self.test_names}
         self.masks = fault_masks(self.faults, self.structure, self.test_names)
         self.all_faults = (1 << len(self.faults)) - 1
-        missing = [t for t in self.test_names if "nu" not in tests[t] or "J" not in tests[t]]
+        self.n_gears = len(calibration["model"]["ratios"])
+        # robust: each test's CUSUM also absorbs the bound of what the parameter bounds of
+        # model.bounds can put into its residual (the residuals' ``bounds``), with nu and J
+        # of its own calibration on the design set; not robust: the spec's tests
+        self.robust = bool(sc.get("robust", False))
+        nu_key, J_key = ("nu_robust", "J_robust") if self.robust else ("nu", "J")
+        missing = [t for t in self.test_names if nu_key not in tests[t] or J_key not in tests[t]]
         if missing:
             raise CalibrationError(f"calibration: system{self.number} tests {', '.join(missing)} "
-                                   f"have no nu and J; run ecu-diag calibrate --system {self.number}")
-        self.n_gears = len(calibration["model"]["ratios"])
-        self.nu = [self._gear_table(tests[t]["nu"]) for t in self.test_names]
-        self.J = [float(tests[t]["J"]) for t in self.test_names]
+                                   f"have no {nu_key} and {J_key}; run ecu-diag calibrate "
+                                   f"--system {self.number}")
+        self.nu = [self._gear_table(tests[t][nu_key]) for t in self.test_names]
+        self.J = [float(tests[t][J_key]) for t in self.test_names]
+        bounds = calibration["model"].get("bounds", {}) if self.robust else {}
+        # relative bounds of the plant's parameters about the model's [-]
+        self.d_R, self.d_ki = bounds.get("R_em", 0.0), bounds.get("k_i", 0.0)
+        self.d_ka, self.d_Ri = bounds.get("k_a", 0.0), bounds.get("R_i", 0.0)
         self.r_gain = [filter_gain(dt, tests[t]["lowpass_tau_s"]) if tests[t].get("lowpass_tau_s", 0.0) > 0.0
                        else 1.0 for t in self.test_names]
         self.latch = bool(sc.get("latch_alarms", False))
@@ -84,10 +94,11 @@ class DiagnosisSystem:
         return [float(v) for v in nu]
 
     def init_state(self) -> dict:
-        # r and valid are also the previous tick's: a residual's low-pass restarts on becoming valid
+        # r, its bound and valid are also the previous tick's: a residual's low-pass restarts
+        # on becoming valid
         return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,
-                "valid": [False] * self.n_tests, "failed": 0, "gear_cmd": None, "gear": 0,
-                **self.init_residual_state()}
+                "bound": [0.0] * self.n_tests, "valid": [False] * self.n_tests, "failed": 0,
+                "gear_cmd": None, "gear": 0, **self.init_residual_state()}
 
     def init_residual_state(self) -> dict:
         return {}
@@ -95,6 +106,12 @@ class DiagnosisSystem:
     def residuals(self, state: dict, x: dict[str, float], usable: frozenset[str]
                   ) -> tuple[list[float], list[bool]]:
         raise NotImplementedError
+
+    def bounds(self, state: dict, x: dict[str, float]) -> list[float]:
+        """Each residual's bound [its unit] of what the parameter bounds (model.bounds) can
+        put into it on this tick, in the order of ``reads``; called after ``residuals``,
+        whose values of the tick it may read from ``state``. Zero where not robust."""
+        return [0.0] * len(self.reads)
 
     def voltage_filter(self, s: dict, key: str, u: float) -> float:
         """U_filt of (2.3) at this tick's sampling instant: the 0.1 s filter (3.5) of the
@@ -132,6 +149,7 @@ class DiagnosisSystem:
 
     def step(self, state: dict, x: dict[str, float], usable: frozenset[str]) -> Outputs:
         r_all, valid_all = self.residuals(state, x, usable)
+        bound_all = self.bounds(state, x) if self.robust else None
         r = [r_all[i] for i in self._pick]
         valid = [valid_all[i] for i in self._pick]
         gear = state["gear"]                     # the one the residuals used
@@ -139,15 +157,18 @@ class DiagnosisSystem:
         for k in range(self.n_tests):
             ok = valid[k] and self.needs[k] <= usable
             rk = r[k]
+            bk = bound_all[self._pick[k]] if bound_all else 0.0
             if ok:
                 if state["valid"][k]:
+                    # the same low-pass for the bound: |LP(e)| <= LP(|e|) <= LP(bound)
                     rk = state["r"][k] + self.r_gain[k] * (rk - state["r"][k])
-                T[k] = cusum_step(T[k], rk, self.nu[k][gear])
+                    bk = state["bound"][k] + self.r_gain[k] * (bk - state["bound"][k])
+                T[k] = cusum_step(T[k], rk, self.nu[k][gear] + bk)   # adaptive threshold
             if T[k] > self.J[k]:
                 alarmed |= 1 << k
-            state["r"][k], state["valid"][k] = rk, ok
+            state["r"][k], state["bound"][k], state["valid"][k] = rk, bk, ok
             tests.append({"valid": ok, "alarm": bool(alarmed >> k & 1), "T_over_J": T[k] / self.J[k],
-                          "r": rk, "T": T[k]})
+                          "r": rk, "T": T[k], "bound": bk})
         if self.latch:
             state["failed"] = alarmed
         return Outputs(tests, candidates(alarmed, self.masks, self.all_faults), alarmed, gear)

@@ -10,13 +10,15 @@ T3  r = I_batt - I_batt_sens, I_batt = I_em |U_filt| / U_batt with U_filt = I_em
 T4  r = T_em_sens |U_filt| - I_batt_sens U_batt k_i, U_filt = 1/(0.1 s + 1) U_em_sens,
     U_batt = n U_oc(SoC) - n R_i I_batt_sens; not valid when |I_batt_sens| > 290 A
                                                                    (f_em_ki, f_batt_sc, f_U_em_sens)
+Robust (calibration `robust = true`): each test's CUSUM also absorbs its residual's bound
+under the parameter bounds of model.bounds (``bounds``); T1 has no model parameter.
 State: two filter states [V], range +-600 V, and the CUSUM quantities [0, inf).
 """
 
 from __future__ import annotations
 
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import battery_current, interp
+from ecu_diag.truck_model import battery_current, battery_current_bound, interp
 
 
 class System1(DiagnosisSystem):
@@ -33,7 +35,7 @@ class System1(DiagnosisSystem):
         self.I_valid = calibration["system1"]["I_batt_valid_max"]
 
     def init_residual_state(self) -> dict:
-        return {"Uf_c": None, "Uf_s": None}
+        return {"Uf_c": None, "Uf_s": None, "model": None}
 
     def residuals(self, s, x, usable):
         Uf_c = self.voltage_filter(s, "Uf_c", x["U_em_control"])
@@ -43,10 +45,30 @@ class System1(DiagnosisSystem):
         w_em = self.u_em * (self.ratios[gear - 1] if in_gear else 0.0) * x["w_gb"]
         E_oc = self.n * interp(x["SoC_est"], self.soc_tab, self.uoc_tab)
         r1 = x["U_em_control"] - x["U_em"]
-        r2 = x["T_em"] - (Uf_c * self.k_i - w_em * self.k_a * self.k_i) / self.R
+        T_em2 = (Uf_c * self.k_i - w_em * self.k_a * self.k_i) / self.R
+        r2 = x["T_em"] - T_em2
         U_f3 = x["I_em"] * self.R + w_em * self.k_a
         I_b = battery_current(x["I_em"] * abs(U_f3), E_oc, self.R_pack, self.U_min, self.I_max)
         r3 = I_b - x["I_batt"]
         U_b4 = E_oc - self.R_pack * x["I_batt"]
         r4 = x["T_em"] * abs(Uf_s) - x["I_batt"] * U_b4 * self.k_i
+        s["model"] = (T_em2, w_em, I_b, E_oc, U_b4)   # for bounds
         return [r1, r2, r3, r4], [True, in_gear, in_gear, abs(x["I_batt"]) <= self.I_valid]
+
+    def bounds(self, s, x):
+        """With k_i, k_a, R_em and R_i of the plant within (1 +- d) of the model's:
+        T2, T_em = k_i (U - k_a w)/R at the corners: |T| (d_ki + d_R)/(1 - d_R) +
+            (k_i k_a |w| / R) d_ka (1 + d_ki)/(1 - d_R), exact;
+        T3, I = P/U, P = I_em |I_em R + k_a w|, U = E - n R_i I: truck_model's
+            battery_current_bound, to first order;
+        T4, the power balance T U_f = k_i I U, which R_em and k_a do not enter:
+            k_i |I| (d_ki |U| + n R_i d_Ri |I| (1 + d_ki)), exact."""
+        T_em2, w_em, I_b, E_oc, U_b4 = s["model"]
+        d_R, d_ki, d_ka, d_Ri = self.d_R, self.d_ki, self.d_ka, self.d_Ri
+        I = abs(x["I_batt"])
+        b2 = (abs(T_em2) * (d_ki + d_R)
+              + self.k_i * self.k_a * abs(w_em) / self.R * d_ka * (1.0 + d_ki)) / (1.0 - d_R)
+        b3 = battery_current_bound(x["I_em"], w_em, I_b, E_oc, self.R, self.k_a, self.R_pack,
+                                   d_R, d_ka, d_Ri, self.U_min)
+        b4 = self.k_i * I * (d_ki * abs(U_b4) + self.R_pack * d_Ri * I * (1.0 + d_ki))
+        return [0.0, b2, b3, b4]

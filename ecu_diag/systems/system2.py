@@ -22,7 +22,7 @@ filters [rad/s], fuel used [kg] (for the mass), CUSUM quantities.
 from __future__ import annotations
 
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import battery_current, interp
+from ecu_diag.truck_model import battery_current, battery_current_bound, interp
 
 
 class System2(DiagnosisSystem):
@@ -40,7 +40,7 @@ class System2(DiagnosisSystem):
 
     def init_residual_state(self) -> dict:
         return {"Uf_c": None, "Uf_s": None, "x3": [0.0, 0.0], "x4": [0.0, 0.0], "engaged": 0,
-                "w_lp": None, "w_in": None, "fuel": 0.0}
+                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None}
 
     def residuals(self, s, x, usable):
         Uf_c = self.voltage_filter(s, "Uf_c", x["U_em_control"])
@@ -56,8 +56,10 @@ class System2(DiagnosisSystem):
 
         r1 = x["U_em_control"] - x["U_em"]
         U_f2 = x["I_em"] * self.R + w_em * self.k_a
-        r2 = x["I_batt"] - battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min, self.I_max)
+        I_b2 = battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min, self.I_max)
+        r2 = x["I_batt"] - I_b2
         r5 = Uf_s - U_f2                 # (2.3) on the sensors: U_filt = R_em I_em + k_a w_em
+        s["model"] = (w_em, I_b2, E_oc)  # for bounds
 
         s["engaged"], model_ok, start, update = self.validity.step(
             s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
@@ -77,3 +79,13 @@ class System2(DiagnosisSystem):
             r3 = self.rf.step(s["x3"], a, b3, s["w_in"])
             r4 = self.rf.step(s["x4"], a, b4, s["w_in"])
         return [r1, r2, r3, r4, r5], [True, in_gear, update, update and ok4, in_gear]
+
+    def bounds(self, s, x):
+        """T2 as System 1's T3 (truck_model.battery_current_bound); T5, linear in R_em and
+        k_a: |I_em| R d_R + |w_em| k_a d_ka, exact. The dynamic T3 and T4 have none yet:
+        System 2 is not robust (docs/robustness.md)."""
+        w_em, I_b2, E_oc = s["model"]
+        b2 = battery_current_bound(x["I_em"], w_em, I_b2, E_oc, self.R, self.k_a, self.R_pack,
+                                   self.d_R, self.d_ka, self.d_Ri, self.U_min)
+        b5 = abs(x["I_em"]) * self.R * self.d_R + abs(w_em) * self.k_a * self.d_ka
+        return [0.0, b2, 0.0, 0.0, b5]

@@ -166,3 +166,15 @@ class System3(DiagnosisSystem):
         return ([r1, r2, r3, r4, r5, r6, r7],
                 [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok,
                  update and uf_ok and self.t7])
+
+    def bounds(self, s, x):
+        """T2, U = n U_oc - n R_i I with I = I_em |U_f| / U_b and I_em = (U_f - k_a w)/R:
+        with R_em, k_a, R_i within (1 +- d) of the model's, I_em moves by at most
+        (|I_em| d_R + k_a |w| d_ka / R)/(1 - d_R), exact, and T2 by n R_i ((1 + d_Ri) |U_f|
+        / U_b times that + d_Ri |I|). The dynamic T3-T7 have none yet: System 3 is not
+        robust (docs/robustness.md)."""
+        w_em, Uf, I_em2, I_b2 = s["model"]
+        dI_em = (abs(I_em2) * self.d_R + self.k_a * abs(w_em) * self.d_ka / self.R) / (1.0 - self.d_R)
+        dI_b = dI_em * abs(Uf) / max(self.U_min, x["U_batt_b"])
+        b2 = self.R_pack * ((1.0 + self.d_Ri) * dI_b + self.d_Ri * abs(I_b2))
+        return [0.0, b2, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -1,6 +1,11 @@
 """vehicledriver_simple1 (spec 2.2.1, 3.3, 3.12.1): PI on the speed error, saturated
 to [-1, 1] without anti-windup; 12-gear shift table; clutch pressed for a fixed time
-at every gear change."""
+at every gear change.
+
+Beyond the spec, whose cycles are flat: standing on a grade (reference speed at most
+eps), the PI would answer a truck rolling back with the accelerator, in neutral; the
+driver instead holds the truck with the full brake from the moment it rolls back faster
+than ``v_rollback`` until the reference moves off."""
 
 from __future__ import annotations
 
@@ -16,13 +21,15 @@ def parameters(p: Params, v_ref0: float = 0.0) -> np.record:
                    "shift_time": float(p["shift_clutch_time"]), "eps": float(p["eps_speed"]),
                    "up": [float(v) for v in p["upshift_speed"]],       # up[g-1]: into gear g
                    "down": [float(v) for v in p["downshift_speed"]],   # down[g-1]: out of g
-                   "n_gears": len(p["upshift_speed"])})
+                   "n_gears": len(p["upshift_speed"]),
+                   "v_rollback": float(p["v_rollback"])})
 
 
 def state(p: Params, v_ref0: float = 0.0) -> np.record:
     return record({"integral": 0.0,
                    "gear": 1 if v_ref0 > p["eps_speed"] else 0,   # first gear from v_ref
-                   "shift_timer": 0.0})
+                   "shift_timer": 0.0,
+                   "hold": 0})                    # holding the truck on a grade
 
 
 @kernel
@@ -56,4 +63,10 @@ def step(P, S, dt, v_ref, v):
             S.gear = g
             S.shift_timer = P.shift_time
     clutch = 0.0 if S.shift_timer > 0.0 else 1.0
+    if v_ref > P.eps:
+        S.hold = 0
+    elif v < -P.v_rollback:
+        S.hold = 1
+    if S.hold:
+        return 0.0, 1.0, S.gear, clutch
     return max(pi, 0.0), -min(pi, 0.0), S.gear, clutch

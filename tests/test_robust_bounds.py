@@ -1,0 +1,80 @@
+"""A robust system's bounds hold: on a plant off the ECU's model at the corners of
+model.bounds, without sensor noise, every valid residual of System 1 stays within its
+bound plus the noise-free tolerance of tests/test_noise_free.py, where the nominal
+residuals break that tolerance. And the truck holds still on a grade."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from bench.loop import decoded_ticks
+from ecu_diag.calibration import load_calibration
+from ecu_diag.systems import create
+from plant_sim.scenario import build
+from plant_sim.sensors import load_sensor_specs
+from plant_sim.simulator import Simulator
+from test_noise_free import RATIOS, tolerance
+
+CAL = load_calibration()
+BOUNDS = CAL["model"]["bounds"]
+# the plant's parameters at two opposite corners of the bounds
+CORNERS = {"high": {"R_em": 1 + BOUNDS["R_em"], "k_i": 1 + BOUNDS["k_i"],
+                    "k_a": 1 - BOUNDS["k_a"], "R_i": 1 - BOUNDS["R_i"]},
+           "low": {"R_em": 1 - BOUNDS["R_em"], "k_i": 1 - BOUNDS["k_i"],
+                   "k_a": 1 + BOUNDS["k_a"], "R_i": 1 + BOUNDS["R_i"]}}
+
+
+@pytest.fixture(scope="module", params=sorted(CORNERS))
+def corner(request):
+    f = CORNERS[request.param]
+    m = CAL["model"]
+    zero = {s: {"additive_power": 0.0, "proportional_power": 0.0} for s in load_sensor_specs()[1]}
+    vehicle = {"electricmotor": {k: m[k] * f[k] for k in ("R_em", "k_i", "k_a")},
+               "buffer": {"R_i": m["R_i"] * f["R_i"]}}
+    com, ticks, run = decoded_ticks(build("corner", {"cycle": "ftp75", "seed": 1, "duration_s": 600.0,
+                                                     "noise": zero, "vehicle": vehicle}))
+    return com, ticks, float(np.abs(run["SoC_est"] - run["SoC"]).max())
+
+
+def _worst_excess(com, ticks, soc_err, robust: bool) -> dict[str, float]:
+    """Per test, the largest (|r| - bound) - tolerance over its valid ticks."""
+    cal = copy.deepcopy(CAL)
+    sc = cal["system1"]
+    sc["robust"] = robust
+    for t in sc["tests"].values():          # thresholds do not matter here: no alarm
+        t["nu_robust"], t["J_robust"] = t["nu"], t["J"]
+    d = create(1, cal, {s.name: m.name for m in com.messages for s in m.signals},
+               cal["com"]["tick_period"])
+    state, worst = d.init_state(), dict.fromkeys(d.test_names, -np.inf)
+    for t in ticks:
+        out = d.step(state, t.values, frozenset(com.names) - t.timed_out)
+        for name, x in zip(d.test_names, out.tests):
+            if x["valid"]:
+                tol = tolerance(1, name, RATIOS[out.gear], soc_err)
+                worst[name] = max(worst[name], abs(x["r"]) - x["bound"] - tol)
+    return worst
+
+
+def test_system_1_residuals_stay_within_their_bounds_at_the_corners(corner):
+    worst = _worst_excess(*corner, robust=True)
+    assert all(w <= 0.0 for w in worst.values()), worst
+
+
+def test_without_the_bounds_the_same_plant_breaks_the_tolerances(corner):
+    worst = _worst_excess(*corner, robust=False)
+    assert {name for name, w in worst.items() if w > 0.0} == {"T2", "T3", "T4"}, worst
+
+
+def test_a_truck_standing_on_a_grade_is_held_with_the_brake(tmp_path):
+    (tmp_path / "c.csv").write_text("time_s,speed_kmh\n0,0\n20,0\n40,20\n60,20\n70,0\n100,0\n")
+    raw = {"cycle": "c.csv", "road": {"distance_m": [0.0, 2000.0], "grade_percent": [3.0, 3.0]}}
+    held = Simulator(build("grade", raw, tmp_path)).run()
+    rolling = Simulator(build("grade", {**raw, "vehicle": {"driver": {"v_rollback": 1.0}}},
+                              tmp_path)).run()
+    standing = held["v_ref"] == 0.0
+    assert held["v"][standing].min() > -0.1                 # rolls back 0.05-0.1 m/s, held
+    assert held["brake"][standing & (held["v"] < 0)].max() == 1.0
+    assert rolling["v"][standing].min() < -0.9              # the PI alone lets it roll
