@@ -124,8 +124,11 @@ def write(system: int, values: dict[str, tuple[list[float], float]], seeds, path
     lines = path.read_text().splitlines()
     if robust:
         nu_key, J_key = "nu_robust", "J_robust"
+        seeds = list(seeds)
+        draws = (f"{seeds[0]}..{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1))
+                 else ", ".join(map(str, seeds)))
         src = (f"ecu-diag calibrate: {QUANTILE:.0%} quantile of fault-free max(0, |r| - bound) per "
-               f"gear (no gear, 1..{N_GEARS}) on design draws 0..{len(seeds) - 1} of "
+               f"gear (no gear, 1..{N_GEARS}) on design draws {draws} of "
                f"bench/data/envelope.toml (seeds {', '.join(str(DESIGN_SEED_BASE + i) for i in seeds)})")
     else:
         nu_key, J_key = "nu", "J"

@@ -88,6 +88,9 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
     dc = add("docs", "regenerate the result tables of README.md and docs/*.md from docs/results/")
     dc.add_argument("--evaluation", type=Path, metavar="REPORT.json",
                     help="copy this ecu-diag evaluate report to docs/results/evaluation.json first")
+    dc.add_argument("--robustness", type=Path, metavar="REPORT.json",
+                    help="copy this evaluate report of plans/robustness.toml to "
+                         "docs/results/robustness.json first")
     dc.add_argument("--benchmarks", type=Path, metavar="DIR",
                     help="collect the --json files of make bench in DIR into "
                          "docs/results/benchmarks.json first")
@@ -232,7 +235,7 @@ def _complexity(args) -> int:
 
 def _docs(args) -> int:
     from bench.docs import run
-    return run(args.root, args.evaluation, args.benchmarks, args.check)
+    return run(args.root, args.evaluation, args.benchmarks, args.check, args.robustness)
 
 
 def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:

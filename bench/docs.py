@@ -5,6 +5,8 @@ committed inputs in docs/results/.
   ``plans/statistics.toml`` (a row per run, bench.evaluate.summarize, without the
   scenario tables, which each row's draw states); the tables are bench.evaluate's and
   bench.report's own.
+- ``docs/results/robustness.json``: the same, of ``plans/robustness.toml`` (robust and
+  nominal diagnosis side by side, docs/robustness.md).
 - ``docs/results/benchmarks.json``: the figures of ``make bench`` (each benchmark's
   ``--json FILE``, collected from one folder) and the machine they were measured on.
 
@@ -22,6 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent          # the checkout this bench is in
 EVALUATION = Path("docs/results/evaluation.json")
+ROBUSTNESS = Path("docs/results/robustness.json")
 BENCHMARKS = Path("docs/results/benchmarks.json")
 BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 ROW_KEYS = ("study", "system", "scenario", "fault", "seed", "fault_time_s", "detection_time_s",
@@ -117,9 +120,10 @@ def _g(x: float) -> str:
     return f"{x:.3g}"
 
 
-def _no_evaluation() -> str:
-    return (f"*No evaluation in `{EVALUATION}`: run `ecu-diag evaluate` and "
-            f"`truck-bench docs --evaluation DIR/report.json`.*\n")
+def _no_evaluation(source: Path = EVALUATION) -> str:
+    flag = "--robustness" if source == ROBUSTNESS else "--evaluation"
+    return (f"*No evaluation in `{source}`: run `ecu-diag evaluate` and "
+            f"`truck-bench docs {flag} DIR/report.json`.*\n")
 
 
 def _no_benchmarks() -> str:
@@ -157,16 +161,16 @@ def evaluation_system(rows: list[dict] | None, system: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def statistics(rows: list[dict] | None, section: str) -> str:
+def statistics(rows: list[dict] | None, section: str, source: Path = EVALUATION) -> str:
     """A section of report.md (bench.report) without its heading or figures."""
     from bench import report
     if rows is None:
-        return _no_evaluation()
+        return _no_evaluation(source)
     fn = {"rates": report.rates_section, "delays": report.delay_section,
           "detectability": report.detectability_section, "mismatch": report.mismatch_section}[section]
     lines = fn(rows)
     if not lines:
-        return f"*No {section} study in `{EVALUATION}`.*\n"
+        return f"*No {section} study in `{source}`.*\n"
     body = lines[1:] if lines[0].startswith("## ") else lines
     while body and not body[0]:
         body = body[1:]
@@ -180,7 +184,30 @@ def _ecu_p99(bench: dict | None, system: int) -> str:
     return "–"
 
 
-def headline(rows: list[dict] | None, bench: dict | None) -> str:
+def _robust_line(robustness: list[dict] | None) -> str:
+    """One sentence: the shipped robust diagnosis across the envelope, from its study."""
+    from bench.stats import upper_bound
+    out = []
+    for system in (1, 2, 3):
+        env = [r for r in robustness or [] if r["system"] == system and r.get("robust")
+               and r["study"].startswith("envelope")]
+        if not env:
+            continue
+        ff = [r for r in env if r["fault"] is None]
+        fr = [r for r in env if r["fault"] is not None]
+        k, w = sum(r["false_alarm"] for r in ff), sum(bool(r["wrong_dtcs"]) for r in env)
+        iso = sum(r["isolation_time_s"] is not None for r in fr)
+        out.append(f"System {system} ships robust ([docs/robustness.md](docs/robustness.md)): "
+                   f"across the operating envelope (cycles, ±3 % grades, energy management, "
+                   f"the plant off the model) {k}/{len(ff)} fault-free draws with a false alarm "
+                   f"(≤ {100 * upper_bound(k, len(ff)):.1f} %), {w}/{len(env)} with a wrong DTC, "
+                   f"{iso}/{len(fr)} faults isolated (`{ROBUSTNESS}`); the row above is its spec "
+                   f"tests'.")
+    return " ".join(out)
+
+
+def headline(rows: list[dict] | None, bench: dict | None,
+             robustness: list[dict] | None = None) -> str:
     from bench.report import distribution
     from bench.stats import upper_bound
     lines = ["| system | fault-free FTP75 runs with a false alarm | runs with a wrong DTC (of "
@@ -217,6 +244,9 @@ def headline(rows: list[dict] | None, bench: dict | None) -> str:
                   f"(`{EVALUATION}`). Bounds: one-sided 95 % Clopper–Pearson. Off the model "
                   "(mismatch, other cycles, grades, energy management) see "
                   "[docs/evaluation.md](docs/evaluation.md)."]
+    robust = _robust_line(robustness)
+    if robust:
+        lines.append(robust)
     if bench and "plant" in bench:
         p = bench["plant"]
         lines.append(f"The plant alone runs {p['cycle'].upper()} at {p['realtime_factor']:.0f}× "
@@ -305,11 +335,14 @@ def complexity(bench: dict | None) -> str:
     return "\n".join(rows) + "\n"
 
 
-def renderers(rows: list[dict] | None, bench: dict | None) -> dict:
+def renderers(rows: list[dict] | None, bench: dict | None,
+              robustness: list[dict] | None = None) -> dict:
     out = {f"evaluation-system{n}": (lambda n=n: evaluation_system(rows, n)) for n in (1, 2, 3)}
     out.update({f"statistics-{k}": (lambda k=k: statistics(rows, k))
                 for k in ("rates", "delays", "detectability", "mismatch")})
-    out.update({"headline": lambda: headline(rows, bench),
+    out.update({f"robustness-{k}": (lambda k=k: statistics(robustness, k, ROBUSTNESS))
+                for k in ("rates", "delays")})
+    out.update({"headline": lambda: headline(rows, bench, robustness),
                 "benchmarks": lambda: benchmarks(bench),
                 "complexity": lambda: complexity(bench)})
     return out
@@ -341,21 +374,29 @@ def render_page(text: str, blocks: dict, name: str) -> tuple[str, list[str]]:
     return new, changed
 
 
+def _copy_rows(root: Path, report: Path, to: Path) -> None:
+    src = report / "report.json" if report.is_dir() else report
+    rows = check_rows(_read_json(src), src)
+    (root / to).parent.mkdir(parents=True, exist_ok=True)
+    kept = [{k: v for k, v in r.items() if k != "scenario_table"} for r in rows]   # draw says it
+    (root / to).write_text("[\n" + ",\n".join(json.dumps(r, ensure_ascii=False)
+                                              for r in kept) + "\n]\n")
+    print(f"{to}: copied from {src}")
+
+
 def run(root: Path | None = None, evaluation: Path | None = None,
-        benchmarks_dir: Path | None = None, check: bool = False) -> int:
+        benchmarks_dir: Path | None = None, check: bool = False,
+        robustness: Path | None = None) -> int:
     root = Path(root) if root else ROOT
     if not (root / "docs").is_dir():
         raise ValueError(f"{root}: no docs/ folder (pass --root, the checkout)")
-    if check and (evaluation or benchmarks_dir):
-        raise ValueError("--check writes nothing: leave out --evaluation and --benchmarks")
+    if check and (evaluation or benchmarks_dir or robustness):
+        raise ValueError("--check writes nothing: leave out --evaluation, --robustness and "
+                         "--benchmarks")
     if evaluation:
-        src = evaluation / "report.json" if evaluation.is_dir() else evaluation
-        rows = check_rows(_read_json(src), src)
-        (root / EVALUATION).parent.mkdir(parents=True, exist_ok=True)
-        kept = [{k: v for k, v in r.items() if k != "scenario_table"} for r in rows]   # draw says it
-        (root / EVALUATION).write_text("[\n" + ",\n".join(json.dumps(r, ensure_ascii=False)
-                                                         for r in kept) + "\n]\n")
-        print(f"{EVALUATION}: copied from {src}")
+        _copy_rows(root, evaluation, EVALUATION)
+    if robustness:
+        _copy_rows(root, robustness, ROBUSTNESS)
     if benchmarks_dir:
         if not benchmarks_dir.is_dir():
             raise ValueError(f"--benchmarks {benchmarks_dir}: no such folder")
@@ -366,7 +407,9 @@ def run(root: Path | None = None, evaluation: Path | None = None,
     rows = (check_rows(_read_json(root / EVALUATION), root / EVALUATION)
             if (root / EVALUATION).exists() else None)
     bench = _read_json(root / BENCHMARKS) if (root / BENCHMARKS).exists() else None
-    blocks = renderers(rows, bench)
+    robust_rows = (check_rows(_read_json(root / ROBUSTNESS), root / ROBUSTNESS)
+                   if (root / ROBUSTNESS).exists() else None)
+    blocks = renderers(rows, bench, robust_rows)
     stale = 0
     for page in pages(root):
         name = page.relative_to(root).as_posix()

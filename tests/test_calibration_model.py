@@ -44,13 +44,25 @@ def _leaves(d: dict, prefix: str = "") -> dict:
     return out
 
 
-MODEL = _leaves(load_calibration()["model"])
+CAL_MODEL = load_calibration()["model"]
+MODEL = _leaves({k: v for k, v in CAL_MODEL.items() if k != "bounds"})
 TRUCK = values(load_parameter_file())
+# model.bounds -> the envelope's mismatch_percent key it covers (bench/data/envelope.toml)
+BOUNDS = {"R_em": "electricmotor.R_em", "k_i": "electricmotor.k_i",
+          "k_a": "electricmotor.k_a", "R_i": "buffer.R_i"}
 
 
 def test_every_model_value_is_checked():
     assert set(MODEL) == set(SAME) | set(DERIVED)
     assert len(MODEL) == 43
+    assert set(CAL_MODEL["bounds"]) == set(BOUNDS)
+
+
+def test_the_bounds_cover_the_operating_envelope_the_evaluation_draws_from():
+    from bench.draws import load_envelope
+    envelope = load_envelope().mismatch_percent
+    for name, key in BOUNDS.items():
+        assert CAL_MODEL["bounds"][name] == pytest.approx(envelope[key] / 100.0), name
 
 
 @pytest.mark.parametrize("key", sorted(SAME))

@@ -47,18 +47,22 @@ def test_calibrate_writes_gear_tables_and_prints_their_range(tmp_path, monkeypat
 
     def fake_calibrate(system, seeds, path, show_progress=False, workers=2):
         values = {t: (nu, 99.0) for t in ("T1", "T2", "T3", "T4")}
-        cal_mod.write(system, values, seeds, path)     # the real writer, the runs left out
+        # the real writer, the runs left out; System 1 ships robust
+        cal_mod.write(system, values, seeds, path, robust=True)
         return values
     monkeypatch.setattr(cal_mod, "calibrate", fake_calibrate)
-    assert cli.main(["calibrate", "--system", "1", "--seeds", "1001", "--calibration",
+    before = load_calibration(target)["system1"]["tests"]["T2"]
+    assert cli.main(["calibrate", "--system", "1", "--seeds", "3", "--calibration",
                      str(target)]) == 0
-    assert "system 1 T2: nu = 0..12 by gear, J = 99" in capsys.readouterr().out
+    assert "system 1 T2: nu_robust = 0..12 by gear, J = 99" in capsys.readouterr().out
     t2 = load_calibration(target)["system1"]["tests"]["T2"]
-    assert t2["nu"] == nu and t2["J"] == 99.0
+    assert t2["nu_robust"] == nu and t2["J_robust"] == 99.0
+    assert t2["nu"] == before["nu"] and t2["J"] == before["J"]      # the spec's kept
+    assert "design draws 3..3 of bench/data/envelope.toml (seeds 200003)" in target.read_text()
     # the last test's keys stay in its table, before the comment that opens the next one
     text = target.read_text()
     t4 = text[text.index("[system1.tests.T4]"):text.index("[system2]")]
-    assert t4.index("J = ") < t4.index("# Diagnosis system 2")
+    assert t4.index("J_robust = ") < t4.index("# Diagnosis system 2")
 
 
 def test_evaluate_with_a_missing_calibration_file_says_so_before_any_run(tmp_path):

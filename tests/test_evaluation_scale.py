@@ -188,6 +188,8 @@ def test_calibration_seeds_are_refused_for_evaluation(tmp_path):
     ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
      "figures = 'yes'\n", "study 'a'.figures"),
     ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
+     "diagnosis = 'strong'\n", "study 'a'.diagnosis: expected \"robust\" or \"nominal\""),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
      "magnitudes = {f_em_kj = [0.5]}\n", "magnitudes.f_em_kj: no scenario of the study"),
     ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc', 'sc/ff.toml']\n"
      "seeds = {first = 1, count = 1}\n", "is planned twice"),

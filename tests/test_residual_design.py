@@ -61,6 +61,7 @@ def test_an_offset_in_b_comes_through_whole_after_both_poles():
 def _system1(latch: bool, nu_by_gear=None):
     cal = copy.deepcopy(CAL)
     cal["system1"]["latch_alarms"] = latch
+    cal["system1"]["robust"] = False          # the spec's tests: nu and J alone
     for t in cal["system1"]["tests"].values():
         t["nu"], t["J"] = 1.0, 10.0
     if nu_by_gear is not None:

@@ -6,6 +6,7 @@ residuals break that tolerance. And the truck holds still on a grade."""
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from plant_sim.simulator import Simulator
 from test_noise_free import RATIOS, tolerance
 
 CAL = load_calibration()
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BOUNDS = CAL["model"]["bounds"]
 # the plant's parameters at two opposite corners of the bounds
 CORNERS = {"high": {"R_em": 1 + BOUNDS["R_em"], "k_i": 1 + BOUNDS["k_i"],
@@ -78,3 +80,19 @@ def test_a_truck_standing_on_a_grade_is_held_with_the_brake(tmp_path):
     assert held["v"][standing].min() > -0.1                 # rolls back 0.05-0.1 m/s, held
     assert held["brake"][standing & (held["v"] < 0)].max() == 1.0
     assert rolling["v"][standing].min() < -0.9              # the PI alone lets it roll
+
+
+def test_a_study_runs_every_system_robust_or_nominal_as_it_says(tmp_path):
+    from bench.plan import expand, load_plan
+    from bench.runner import run_job
+    (tmp_path / "plan.toml").write_text(
+        "[[study]]\nname = 'r'\nsystems = [1]\ndiagnosis = 'robust'\n"
+        f"scenarios = ['{SCENARIOS}/paper/fault_free.toml']\nseeds = {{first = 1, count = 1}}\n"
+        "[[study]]\nname = 'n'\nsystems = [1]\ndiagnosis = 'nominal'\n"
+        f"scenarios = ['{SCENARIOS}/paper/fault_free.toml']\nseeds = {{first = 1, count = 1}}\n")
+    robust, nominal = (expand(st, "digest")[0] for st in load_plan(tmp_path / "plan.toml"))
+    assert robust.id != nominal.id
+    for job in (robust, nominal):
+        job.scenario = {**job.scenario, "duration_s": 20.0}
+    rows = [run_job(job, CAL)["rows"][0] for job in (robust, nominal)]
+    assert [r["robust"] for r in rows] == [True, False]
