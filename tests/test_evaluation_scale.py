@@ -79,9 +79,11 @@ def test_fault_times_are_drawn_in_the_range_and_recorded_per_row(local):
             assert r["scenario_table"]["faults"][0]["start_s"] == r["fault_time_s"]
 
 
-def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_report(local, tmp_path):
-    tmp, rows, _ = local
-    plan = tmp / "plan.toml"
+def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_report(tmp_path):
+    # runs long enough (300 s, a few seconds of work a job) that the kill after two rows
+    # leaves work to resume
+    plan = _plan(tmp_path, count=3, duration=300.0)
+    rows, _ = evaluate(load_plan(plan), tmp_path / "uninterrupted", workers=2)
     report = tmp_path / "report"
     p = _cli("--plan", str(plan), "--report", str(report), "--workers", "1",
              start_new_session=True)
