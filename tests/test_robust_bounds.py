@@ -41,21 +41,21 @@ def corner(request):
     return com, ticks, float(np.abs(run["SoC_est"] - run["SoC"]).max())
 
 
-def _worst_excess(com, ticks, soc_err, robust: bool) -> dict[str, float]:
+def _worst_excess(com, ticks, soc_err, robust: bool, system: int = 1) -> dict[str, float]:
     """Per test, the largest (|r| - bound) - tolerance over its valid ticks."""
     cal = copy.deepcopy(CAL)
-    sc = cal["system1"]
+    sc = cal[f"system{system}"]
     sc["robust"] = robust
     for t in sc["tests"].values():          # thresholds do not matter here: no alarm
         t["nu_robust"], t["J_robust"] = t["nu"], t["J"]
-    d = create(1, cal, {s.name: m.name for m in com.messages for s in m.signals},
+    d = create(system, cal, {s.name: m.name for m in com.messages for s in m.signals},
                cal["com"]["tick_period"])
     state, worst = d.init_state(), dict.fromkeys(d.test_names, -np.inf)
     for t in ticks:
         out = d.step(state, t.values, frozenset(com.names) - t.timed_out)
         for name, x in zip(d.test_names, out.tests):
             if x["valid"]:
-                tol = tolerance(1, name, RATIOS[out.gear], soc_err)
+                tol = tolerance(system, name, RATIOS[out.gear], soc_err)
                 worst[name] = max(worst[name], abs(x["r"]) - x["bound"] - tol)
     return worst
 
@@ -68,6 +68,12 @@ def test_system_1_residuals_stay_within_their_bounds_at_the_corners(corner):
 def test_without_the_bounds_the_same_plant_breaks_the_tolerances(corner):
     worst = _worst_excess(*corner, robust=False)
     assert {name for name, w in worst.items() if w > 0.0} == {"T2", "T3", "T4"}, worst
+
+
+@pytest.mark.parametrize("system, tests", [(2, ("T2", "T5")), (3, ("T2",))])
+def test_the_algebraic_bounds_of_systems_2_and_3_hold_at_the_corners(corner, system, tests):
+    worst = _worst_excess(*corner, robust=True, system=system)
+    assert all(worst[t] <= 0.0 for t in tests), worst
 
 
 def test_a_truck_standing_on_a_grade_is_held_with_the_brake(tmp_path):

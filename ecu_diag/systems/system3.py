@@ -70,7 +70,7 @@ class System3(DiagnosisSystem):
                 "x5": [0.0, 0.0], "x6": [0.0, 0.0], "x7": [0.0, 0.0],
                 "we6_in": 0.0, "we6_lp": None, "we7_in": 0.0, "we7_lp": None,
                 "soc_lp": None, "engaged": 0, "posed": False,
-                "w_lp": None, "w_in": None, "fuel": 0.0}
+                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None}
 
     def residuals(self, s, x, usable):
         Uf = self.voltage_filter(s, "Uf", x["U_em_control"])
@@ -118,6 +118,7 @@ class System3(DiagnosisSystem):
         I_b2 = I_em2 * abs(Uf) / max(self.U_min, Ub)
         I_b2 = max(-self.I_max, min(self.I_max, I_b2))          # (3.5): |I_batt| <= 300 A
         r2 = self.n * U_oc - self.n * self.R_i * I_b2 - Ub
+        s["model"] = (w_em, Uf, I_em2, I_b2)   # for bounds
         r3 = r4 = r5 = r6 = r7 = 0.0
         if model_ok:
             s["fuel"] += self.dl.fuel_rate(x["ice_controller"], u_gb * w_gb) * self.dt
