@@ -149,11 +149,7 @@ class Simulator:
         if p["concept"]["model"] != concept.__name__.rsplit(".", 1)[1]:
             raise models.ModelError(f"concept.model: unknown concept {p['concept']['model']!r}")
         for family, module in MODELS.items():
-            name = module.__name__.rsplit(".", 1)[1]
-            if p[family]["model"] != name:
-                models.module_of(family, p[family]["model"])
-                raise models.ModelError(f"{family}.model: the plant's tick is built with "
-                                        f"{name}, not {p[family]['model']!r}")
+            models.require(family, module, p[family]["model"], "the plant's tick")
         self.vehicle = veh = concept.Vehicle(p)
         self.environment = models.create("environment", p["environment"]["model"],
                                          p["environment"])

@@ -26,6 +26,15 @@ def module_of(family: str, name: str):
     return module
 
 
+def require(family: str, module, chosen: str, who: str) -> None:
+    """Refuse a parameter file that picks another ``family`` model than ``module``, the one
+    ``who`` is compiled with (an unknown or wrong-family name gets module_of's message)."""
+    built = module.__name__.rsplit(".", 1)[1]
+    if chosen != built:
+        module_of(family, chosen)
+        raise ModelError(f"{family}.model: {who} is built with {built}, not {chosen!r}")
+
+
 def create(family: str, name: str, params: Params, **context) -> Model:
     """Model ``name`` of ``family`` with its parameter section (and state, if it has one)."""
     module = module_of(family, name)

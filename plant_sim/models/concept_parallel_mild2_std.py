@@ -42,11 +42,7 @@ class Vehicle:
     def __init__(self, p: dict[str, Params]):
         for family, module in MODELS.items():
             chosen = p[family]["model"]
-            if chosen != module.__name__.rsplit(".", 1)[1]:
-                models.module_of(family, chosen)        # an unknown model: its own message
-                raise models.ModelError(
-                    f"{family}.model: concept_parallel_mild2_std is built with "
-                    f"{module.__name__.rsplit('.', 1)[1]}, not {chosen!r}")
+            models.require(family, module, chosen, "concept_parallel_mild2_std")
             setattr(self, "em" if family == "electricmotor" else family,
                     models.create(family, chosen, p[family]))
         self.V = tuple(getattr(self, "em" if f == "electricmotor" else f).P for f in MODELS)
