@@ -13,7 +13,10 @@ draws across the operating envelope (bench/data/envelope.toml: cycles, grades, e
 management, the plant off the model) with their own noise seeds (DESIGN_SEED_BASE + i),
 apart from the evaluation's seeds and draws. The same rule then applies to what a
 residual exceeds its bound by, max(0, |r_k| - bound_k), and J_k to the CUSUM with
-nu_k + bound_k; the values go to nu_robust and J_robust.
+nu_k + bound_k; the values go to nu_robust and J_robust. J_k is never below MARGIN times
+the 99th percentile of |r_k| itself: a test whose bound no design run exceeds (the
+wheel-torque balances of Systems 2 and 3 under their worst-case road) would otherwise get
+J = 0 and alarm at the first tick the noise puts it over its bound.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ UNITS = {1: {"T1": "V", "T2": "N m", "T3": "A", "T4": "N m V"},
 def _residuals(args):
     system, seed, path = args
     tr = run_loop(fault_free(system, seed), system, _uncalibrated(system, path))
-    return tr.r, tr.valid, tr.test_names, tr.gear
+    return tr.r, tr.valid, tr.test_names, tr.gear, tr.r
 
 
 def design_scenario(system: int, i: int):
@@ -64,7 +67,7 @@ def _design_residuals(args):
     """A design draw's residuals, with what each exceeds its bound by."""
     system, i, path = args
     tr = run_shared(design_scenario(system, i), [system], _uncalibrated(system, path))[system]
-    return np.maximum(np.abs(tr.r) - tr.bound, 0.0), tr.valid, tr.test_names, tr.gear
+    return np.maximum(np.abs(tr.r) - tr.bound, 0.0), tr.valid, tr.test_names, tr.gear, tr.r
 
 
 def _uncalibrated(system: int, path: Path) -> dict:
@@ -78,23 +81,26 @@ def _uncalibrated(system: int, path: Path) -> dict:
 
 
 def derive(runs) -> dict[str, tuple[list[float], float]]:
-    """``runs``: (r, valid, names, gear) per calibration run -> {test: (nu per gear, J)}."""
+    """``runs``: (what the CUSUM sees, valid, names, gear, the residual) per calibration
+    run -> {test: (nu per gear, J)}; of a nominal run the CUSUM sees the residual."""
     names = runs[0][2]
     out = {}
     for k, name in enumerate(names):
-        a = np.concatenate([np.abs(r[v[:, k], k]) for r, v, _, _ in runs])
-        g = np.concatenate([gear[v[:, k]] for _, v, _, gear in runs])
+        a = np.concatenate([np.abs(r[v[:, k], k]) for r, v, _, _, _ in runs])
+        g = np.concatenate([gear[v[:, k]] for _, v, _, gear, _ in runs])
+        size = float(np.quantile(np.concatenate([np.abs(x[v[:, k], k]) for _, v, _, _, x in runs]),
+                                 QUANTILE))
         overall = float(np.quantile(a, QUANTILE))
         nu = [float(np.quantile(a[g == i], QUANTILE)) if np.count_nonzero(g == i) >= MIN_TICKS
               else overall for i in range(N_GEARS + 1)]
         worst = 0.0
-        for r, v, _, gear in runs:
+        for r, v, _, gear, _ in runs:
             T = 0.0
             for x, ok, i in zip(r[:, k], v[:, k], gear):
                 if ok:
                     T = cusum_step(T, x, nu[i])
                     worst = max(worst, T)
-        out[name] = (nu, MARGIN * max(worst, max(nu)))
+        out[name] = (nu, MARGIN * max(worst, max(nu), size))
     return out
 
 

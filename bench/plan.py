@@ -10,6 +10,9 @@ and seeds, and may vary one thing across its runs:
   ECU's model by each percentage, one parameter at a time (the calibration stays);
 - ``envelope = "FILE"`` and ``draws = N``: N scenarios drawn at random (bench.draws).
 
+``draw_name`` (default: the study's name) seeds a study's draws and fault times: two
+studies with the same draw_name run the same draws, so they compare run by run.
+
 A job is one plant run and every system that shares it (the systems whose noise is the
 same on the sensors the plant reads). Its id is a digest of what it computes, so a
 report folder resumes by id. Every draw comes from a generator seeded by the study,
@@ -37,7 +40,8 @@ SYSTEM_FAULTS = {1: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_em_sens"],
                  3: ["f_em_ki", "f_em_R", "f_pe", "f_batt_sc", "f_U_batt_sens_a",
                      "f_U_batt_sens_b", "f_w_gb_sens"]}
 STUDY_KEYS = {"name", "systems", "scenarios", "seeds", "fault_time_s", "after_fault_s",
-              "magnitudes", "mismatch_percent", "envelope", "draws", "figures", "diagnosis"}
+              "magnitudes", "mismatch_percent", "envelope", "draws", "figures", "diagnosis",
+              "draw_name"}
 VARIATIONS = ("fault_time_s", "magnitudes", "mismatch_percent", "envelope")
 
 
@@ -78,6 +82,11 @@ class Study:
     figures: bool = True
     vehicle: dict = field(default_factory=dict)   # parameter overrides of every run
     diagnosis: str | None = None   # "robust" or "nominal" for every system; None: the calibration's
+    draw_name: str = ""            # seeds the draws and fault times; "": the study's name
+
+    @property
+    def drawn_as(self) -> str:
+        return self.draw_name or self.name
 
 
 def scenario_files(paths) -> list[Path]:
@@ -132,7 +141,7 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
     if study.envelope is not None:
         env = load_envelope(study.envelope)
         for i in range(study.draws):
-            raw, draw = draw_scenario(env, study.name, i)
+            raw, draw = draw_scenario(env, study.drawn_as, i)
             draw_systems = [s for s in study.systems
                             if not raw.get("faults") or raw["faults"][0]["name"] in SYSTEM_FAULTS[s]]
             for group in _noise_groups(draw_systems, {}):
@@ -165,7 +174,7 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
                         f["magnitude"] = change["magnitude"]
                     if study.fault_time_s:
                         lo, hi = study.fault_time_s
-                        f["start_s"] = round(float(_rng(study.name, path.name, seed)
+                        f["start_s"] = round(float(_rng(study.drawn_as, path.name, seed)
                                                    .uniform(lo, hi)), 2)
                         d["fault_time_s"] = f["start_s"]
                         if study.after_fault_s is not None:
@@ -234,8 +243,11 @@ def load_plan(path: Path) -> list[Study]:
         diagnosis = s.get("diagnosis")
         if diagnosis not in (None, "robust", "nominal"):
             raise PlanError(f'{w}.diagnosis: expected "robust" or "nominal", got {diagnosis!r}')
+        draw_name = s.get("draw_name", "")
+        if not isinstance(draw_name, str) or ("draw_name" in s and not draw_name):
+            raise PlanError(f"{w}.draw_name: expected a name, got {draw_name!r}")
         st = Study(name, [int(x) for x in systems], [], [], figures=s.get("figures", True),
-                   diagnosis=diagnosis)
+                   diagnosis=diagnosis, draw_name=draw_name)
         if "envelope" in s:
             if not isinstance(s["envelope"], str):
                 raise PlanError(f"{w}.envelope: expected the path of an envelope file")

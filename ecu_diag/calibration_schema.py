@@ -124,7 +124,9 @@ MODEL = {
 # model.bounds, optional: the plant's parameters within (1 +- bound) of the model's, which
 # a robust system's tests absorb; below 1/2, since the bounds divide by 1 - bound
 BOUND = Number(0.0, hi=0.5, optional=True)
-BOUNDS = {"R_em": BOUND, "k_i": BOUND, "k_a": BOUND, "R_i": BOUND}
+# and of the truck's mass m and rolling resistance C_r; grade is |sin theta| of the road
+BOUNDS = {"R_em": BOUND, "k_i": BOUND, "k_a": BOUND, "R_i": BOUND, "m": BOUND, "C_r": BOUND,
+          "grade": BOUND}
 _COMMON = {"faults": Names(), "latch_alarms": Flag(), "robust": Flag()}
 # the settings of the dynamic tests, (4.3)-(4.7); input_tau_s = 0 is the spec: no input filter
 _DYNAMIC = {"alpha": POSITIVE, "engaged_delay_s": NON_NEGATIVE, "cusum_holdoff_s": NON_NEGATIVE,

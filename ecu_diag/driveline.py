@@ -35,6 +35,8 @@ class Driveline:
         self._drag = 0.5 * d["rho_air"] * d["C_d"] * d["A_f"] * self.r_w ** 3
         self._roll = d["C_r"] * d["g"] * self.r_w
         self.k_roll, self.w_bf = d["k_roll"], d["w_brake_fade"]
+        self.C_r, self.g = d["C_r"], d["g"]
+        self.c_mass = self.r_w ** 2 / (self.u_f ** 2 * self.u_em)   # a's part per kg [m^2]
         self.eta, self.T_loss0, self.c_loss, self.w_lf = d["eta"], d["T_loss0"], d["c_loss"], d["w_loss_fade"]
         B, S, N = e["bore"], e["stroke"], e["N_cyl"]
         self.V_d = N * math.pi * S * B * B / 4.0
@@ -70,6 +72,16 @@ class Driveline:
         eta = self.eta if T_mj > T_loss else 1.0 / self.eta
         return ((T_drag + T_roll + T_brake) / (self.u_em * self.u_f)
                 + u * eta * (T_loss - T_ice) / self.u_em - u * eta * T_em)
+
+
+    def road_bound(self, m: float, d_m: float, d_Cr: float, grade: float) -> float:
+        """The most a road and a truck off the model put into r~ besides m' w' [N m]: the
+        force m' g (C_r' cos theta + sin theta) against the model's m g C_r, with m' within
+        m (1 +- d_m), C_r' within C_r (1 +- d_Cr), |sin theta| <= grade and cos theta <= 1:
+        m g ((1 + d_m)(C_r (1 + d_Cr) + grade) - C_r) r_w / (u_em u_final); the low-speed
+        roll k_roll w_w is clipped at the same force."""
+        over = (1.0 + d_m) * (self.C_r * (1.0 + d_Cr) + grade) - self.C_r
+        return m * self.g * over * self.r_w / (self.u_em * self.u_f)
 
 
 class ResidualFilter:

@@ -44,3 +44,20 @@ def battery_current_bound(I_em: float, w_em: float, I_b: float, E_oc: float, R: 
     dP = abs(I_em) * (abs(I_em) * R * d_R + abs(w_em) * k_a * d_ka)
     U = E_oc - R_pack * I_b - R_pack * abs(I_b)
     return (dP + I_b * I_b * R_pack * d_Ri) / (U if U > U_min else U_min)
+
+
+def em_torque_bound(T: float, w_em: float, k_i: float, k_a: float, R: float, d_R: float,
+                    d_ki: float, d_ka: float) -> float:
+    """How far T_em = k_i (U_filt - k_a w_em) / R_em (2.3) can be from the model's ``T``
+    with k_i, k_a and R_em within (1 +- d) of the model's: the exact worst case at the
+    corners, |T| (d_ki + d_R)/(1 - d_R) + (k_i k_a |w_em| / R) d_ka (1 + d_ki)/(1 - d_R)."""
+    return (abs(T) * (d_ki + d_R) + k_i * k_a * abs(w_em) / R * d_ka * (1.0 + d_ki)) / (1.0 - d_R)
+
+
+def power_balance_bound(I_b: float, U_b: float, k_i: float, R_pack: float, d_ki: float,
+                        d_Ri: float) -> float:
+    """How far k_i I_batt U_batt, U_batt = E_oc - R_pack I_batt (the power balance of
+    T_em |U_filt| = k_i I_em |U_filt| = k_i I_batt U_batt), can be from the model's with
+    k_i and R_pack within (1 +- d): exact, k_i (d_ki |I U| + (1 + d_ki) R_pack d_Ri I^2);
+    R_em and k_a do not enter it."""
+    return k_i * (d_ki * abs(I_b * U_b) + (1.0 + d_ki) * R_pack * d_Ri * I_b * I_b)

@@ -88,13 +88,20 @@ def test_replay_refuses_a_bad_calibration_with_one_line_naming_file_and_key(
     assert p.stdout == "" and not report.exists()
 
 
-@pytest.mark.parametrize("system, other, nu, J", [(2, 1, "nu", "J"), (1, 2, "nu_robust", "J_robust")])
+@pytest.mark.parametrize("system, other, nu, J, spec", [(2, 1, "nu", "J", True),
+                                                      (1, 2, "nu_robust", "J_robust", False)])
 def test_tests_without_nu_and_J_load_but_their_system_is_refused_until_calibrated(
-        tmp_path, plant_log, system, other, nu, J):
-    """System 2 runs the spec's tests (nu, J); System 1 is robust (nu_robust, J_robust)."""
+        tmp_path, plant_log, system, other, nu, J, spec):
+    """A system with the spec's tests (robust = false) needs nu and J; a robust one
+    nu_robust and J_robust."""
     from ecu_diag.calibration import load_calibration
 
     cal = _edited(tmp_path, _table(f"system{system}.tests.T2", nu) + rf"\n{J} = .*$", r"\1")
+    if spec:
+        text = cal.read_text()
+        at = text.index(f"[system{system}]")
+        at = text.index("robust = true", at)
+        cal.write_text(text[:at] + "robust = false" + text[at + len("robust = true"):])
     assert nu not in load_calibration(cal)[f"system{system}"]["tests"]["T2"]
     p = _run("replay", str(plant_log), "--system", str(system), "--calibration", str(cal))
     assert p.returncode == 2 and "Traceback" not in p.stderr

@@ -5,6 +5,8 @@ belongs in a scenario's [vehicle] or an evaluation's --vehicle, not in this file
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from ecu_diag.calibration import load_calibration
@@ -49,13 +51,14 @@ MODEL = _leaves({k: v for k, v in CAL_MODEL.items() if k != "bounds"})
 TRUCK = values(load_parameter_file())
 # model.bounds -> the envelope's mismatch_percent key it covers (bench/data/envelope.toml)
 BOUNDS = {"R_em": "electricmotor.R_em", "k_i": "electricmotor.k_i",
-          "k_a": "electricmotor.k_a", "R_i": "buffer.R_i"}
+          "k_a": "electricmotor.k_a", "R_i": "buffer.R_i", "m": "chassis.m_init",
+          "C_r": "chassis.C_r"}
 
 
 def test_every_model_value_is_checked():
     assert set(MODEL) == set(SAME) | set(DERIVED)
     assert len(MODEL) == 43
-    assert set(CAL_MODEL["bounds"]) == set(BOUNDS)
+    assert set(CAL_MODEL["bounds"]) == set(BOUNDS) | {"grade"}
 
 
 def test_the_bounds_cover_the_operating_envelope_the_evaluation_draws_from():
@@ -63,6 +66,9 @@ def test_the_bounds_cover_the_operating_envelope_the_evaluation_draws_from():
     envelope = load_envelope().mismatch_percent
     for name, key in BOUNDS.items():
         assert CAL_MODEL["bounds"][name] == pytest.approx(envelope[key] / 100.0), name
+    # |sin theta| of the steepest grade, not above the grade itself
+    grade = load_envelope().grade_percent / 100.0
+    assert math.sin(math.atan(grade)) <= CAL_MODEL["bounds"]["grade"] <= grade + 1e-12
 
 
 @pytest.mark.parametrize("key", sorted(SAME))

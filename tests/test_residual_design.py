@@ -107,7 +107,7 @@ def test_calibration_gives_each_gear_its_own_percentile_and_sparse_gears_the_ove
     gear[:MIN_TICKS // 2] = 11                  # too few ticks in 11 for its own percentile
     r = (rng.standard_normal(n) * np.where(gear == 2, 10.0, 1.0))[:, None]
     valid = np.ones((n, 1), bool)
-    nu, J = derive([(r, valid, ["T1"], gear)])["T1"]
+    nu, J = derive([(r, valid, ["T1"], gear, r)])["T1"]
     assert 20.0 < nu[2] < 30.0 and 2.0 < nu[9] < 3.0           # 2.58 sigma
     overall = float(np.quantile(np.abs(r[:, 0]), 0.99))
     assert nu[11] == overall and nu[0] == overall

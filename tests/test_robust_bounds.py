@@ -1,7 +1,9 @@
 """A robust system's bounds hold: on a plant off the ECU's model at the corners of
-model.bounds, without sensor noise, every valid residual of System 1 stays within its
-bound plus the noise-free tolerance of tests/test_noise_free.py, where the nominal
-residuals break that tolerance. And the truck holds still on a grade."""
+model.bounds, without sensor noise, every valid residual stays within its bound plus the
+noise-free tolerance of tests/test_noise_free.py, where the nominal residuals break that
+tolerance; for the dynamic tests of Systems 2 and 3 the truck is also heavier or lighter,
+rolls harder or easier, and drives over +-3 % grades. And the truck holds still on a
+grade."""
 
 from __future__ import annotations
 
@@ -29,16 +31,37 @@ CORNERS = {"high": {"R_em": 1 + BOUNDS["R_em"], "k_i": 1 + BOUNDS["k_i"],
                    "k_a": 1 + BOUNDS["k_a"], "R_i": 1 + BOUNDS["R_i"]}}
 
 
-@pytest.fixture(scope="module", params=sorted(CORNERS))
-def corner(request):
-    f = CORNERS[request.param]
+# ... and of the truck and its road: mass, rolling resistance, the sign of the grades
+ROAD_CORNERS = {"high": (1 + BOUNDS["m"], 1 + BOUNDS["C_r"], 1.0),
+                "low": (1 - BOUNDS["m"], 1 - BOUNDS["C_r"], -1.0)}
+GRADES = [3.0, 3.0, -3.0, -3.0, 0.0, 3.0]      # [%], at 0, 1, 2.5, 4, 5 and 6.5 km
+GRADE_AT_M = [0.0, 1000.0, 2500.0, 4000.0, 5000.0, 6500.0]
+
+
+def _corner_run(name: str, road: bool):
+    f = CORNERS[name]
     m = CAL["model"]
     zero = {s: {"additive_power": 0.0, "proportional_power": 0.0} for s in load_sensor_specs()[1]}
     vehicle = {"electricmotor": {k: m[k] * f[k] for k in ("R_em", "k_i", "k_a")},
                "buffer": {"R_i": m["R_i"] * f["R_i"]}}
-    com, ticks, run = decoded_ticks(build("corner", {"cycle": "ftp75", "seed": 1, "duration_s": 600.0,
-                                                     "noise": zero, "vehicle": vehicle}))
+    raw = {"cycle": "ftp75", "seed": 1, "duration_s": 600.0, "noise": zero, "vehicle": vehicle}
+    if road:
+        fm, fc, sign = ROAD_CORNERS[name]
+        d = m["driveline"]
+        vehicle["chassis"] = {"m_init": d["m_init"] * fm, "C_r": d["C_r"] * fc}
+        raw["road"] = {"distance_m": GRADE_AT_M, "grade_percent": [sign * g for g in GRADES]}
+    com, ticks, run = decoded_ticks(build("corner", raw))
     return com, ticks, float(np.abs(run["SoC_est"] - run["SoC"]).max())
+
+
+@pytest.fixture(scope="module", params=sorted(CORNERS))
+def corner(request):
+    return _corner_run(request.param, road=False)
+
+
+@pytest.fixture(scope="module", params=sorted(CORNERS))
+def road_corner(request):
+    return _corner_run(request.param, road=True)
 
 
 def _worst_excess(com, ticks, soc_err, robust: bool, system: int = 1) -> dict[str, float]:
@@ -74,6 +97,17 @@ def test_without_the_bounds_the_same_plant_breaks_the_tolerances(corner):
 def test_the_algebraic_bounds_of_systems_2_and_3_hold_at_the_corners(corner, system, tests):
     worst = _worst_excess(*corner, robust=True, system=system)
     assert all(worst[t] <= 0.0 for t in tests), worst
+
+
+DYNAMIC = {2: ("T3", "T4"), 3: ("T3", "T4", "T5", "T6", "T7")}
+
+
+@pytest.mark.parametrize("system", sorted(DYNAMIC))
+def test_the_dynamic_tests_absorb_grades_mass_and_rolling_resistance(road_corner, system):
+    robust = _worst_excess(*road_corner, robust=True, system=system)
+    nominal = _worst_excess(*road_corner, robust=False, system=system)
+    assert all(robust[t] <= 0.0 for t in DYNAMIC[system]), str({t: round(robust[t]) for t in DYNAMIC[system]})
+    assert all(nominal[t] > 0.0 for t in DYNAMIC[system] if t != "T7"), nominal
 
 
 def test_a_truck_standing_on_a_grade_is_held_with_the_brake(tmp_path):

@@ -1,5 +1,6 @@
 """Diagnosis systems 2 and 3 through the real frame path (short runs; the whole-cycle
-figures come from ecu-diag evaluate, docs/evaluation.md)."""
+figures come from ecu-diag evaluate, docs/evaluation.md): the spec's tests, as
+``robust = false`` runs them (the robust ones: tests/test_robust_bounds.py)."""
 
 from __future__ import annotations
 
@@ -13,16 +14,21 @@ from ecu_diag.systems import create
 from plant_sim.scenario import build
 
 
+SPEC = load_calibration()
+for _s in (1, 2, 3):
+    SPEC[f"system{_s}"]["robust"] = False
+
+
 def _trace(system, fault=None, magnitude=None, duration=80.0, seed=2):
     raw = {"cycle": "ftp75", "seed": seed, "duration_s": duration, "noise": SYSTEM_NOISE[system]}
     if fault:
         raw["faults"] = [{"name": fault, "start_s": 40.0, "magnitude": magnitude}]
-    return run_loop(build("test", raw), system)
+    return run_loop(build("test", raw), system, SPEC)
 
 
 @pytest.mark.parametrize("system", [2, 3])
 def test_dynamic_tests_wait_3_s_after_engagement_and_10_s_more_for_the_cusum(system):
-    cal = load_calibration()
+    cal = SPEC
     com, ticks, _ = decoded_ticks(build("test", {"cycle": "ftp75", "seed": 2, "duration_s": 120.0,
                                               "noise": SYSTEM_NOISE[system]}))
     d = create(system, cal, {s.name: m.name for m in com.messages for s in m.signals},

@@ -63,6 +63,10 @@ class DiagnosisSystem:
         # relative bounds of the plant's parameters about the model's [-]
         self.d_R, self.d_ki = bounds.get("R_em", 0.0), bounds.get("k_i", 0.0)
         self.d_ka, self.d_Ri = bounds.get("k_a", 0.0), bounds.get("R_i", 0.0)
+        # the truck's mass and rolling resistance [-] and the road's grade |sin theta| [-]:
+        # what no bus signal carries, in the dynamic tests' wheel-torque balance (4.2)
+        self.d_m, self.d_Cr = bounds.get("m", 0.0), bounds.get("C_r", 0.0)
+        self.grade = bounds.get("grade", 0.0)
         self.r_gain = [filter_gain(dt, tests[t]["lowpass_tau_s"]) if tests[t].get("lowpass_tau_s", 0.0) > 0.0
                        else 1.0 for t in self.test_names]
         self.latch = bool(sc.get("latch_alarms", False))
@@ -142,6 +146,25 @@ class DiagnosisSystem:
             s[key_lp] = s[key_in] = w
         s[key_in] += self.a_in * (w - s[key_in])
         s[key_lp] += self.a_lp * (w - s[key_lp])
+
+    def road_bound(self, s: dict, start: bool, m: float) -> float:
+        """A dynamic test's bound of what the road and the truck off the model put into
+        its residual [N m], on a tick its model is valid: the force of Driveline.road_bound,
+        which the positive, unit-gain filter of (4.3)-(4.6) cannot make larger, and the mass
+        off by d_m in a w': linear, so (m' - m) filt(c w') exactly, with filt(c w') from the
+        filter's own state in s["x_mass"] (w_gb's, also for T6 and T7 of System 3)."""
+        if start:
+            s["x_mass"] = self.rf.init(self.dl.c_mass, s["w_lp"], 0.0)
+        a_w = self.rf.step(s["x_mass"], self.dl.c_mass, 0.0, s["w_in"])
+        return self.dl.road_bound(m, self.d_m, self.d_Cr, self.grade) + self.d_m * m * abs(a_w)
+
+    def filtered_bound(self, s: dict, key: str, start: bool, bound: float) -> float:
+        """A bound of a dynamic test's b [N m] through the filter its residual goes
+        through, (4.3)-(4.6) with a = 0, started like the residual's (4.7): the filter's
+        impulse response is positive, so |filt(e)| <= filt(|e|) <= filt(bound)."""
+        if start:
+            s[key] = self.rf.init(0.0, 0.0, bound)
+        return self.rf.step(s[key], 0.0, bound, 0.0)
 
     def dynamic_usable(self, usable: frozenset[str]) -> bool:
         """All messages the dynamic tests read are fresh (else they re-initialise)."""

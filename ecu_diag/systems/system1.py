@@ -18,7 +18,8 @@ State: two filter states [V], range +-600 V, and the CUSUM quantities [0, inf).
 from __future__ import annotations
 
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import battery_current, battery_current_bound, interp
+from ecu_diag.truck_model import (battery_current, battery_current_bound, em_torque_bound, interp,
+                                  power_balance_bound)
 
 
 class System1(DiagnosisSystem):
@@ -57,18 +58,14 @@ class System1(DiagnosisSystem):
 
     def bounds(self, s, x):
         """With k_i, k_a, R_em and R_i of the plant within (1 +- d) of the model's:
-        T2, T_em = k_i (U - k_a w)/R at the corners: |T| (d_ki + d_R)/(1 - d_R) +
-            (k_i k_a |w| / R) d_ka (1 + d_ki)/(1 - d_R), exact;
+        T2, T_em = k_i (U - k_a w)/R at the corners: truck_model's em_torque_bound, exact;
         T3, I = P/U, P = I_em |I_em R + k_a w|, U = E - n R_i I: truck_model's
             battery_current_bound, to first order;
         T4, the power balance T U_f = k_i I U, which R_em and k_a do not enter:
-            k_i |I| (d_ki |U| + n R_i d_Ri |I| (1 + d_ki)), exact."""
+            truck_model's power_balance_bound, exact."""
         T_em2, w_em, I_b, E_oc, U_b4 = s["model"]
-        d_R, d_ki, d_ka, d_Ri = self.d_R, self.d_ki, self.d_ka, self.d_Ri
-        I = abs(x["I_batt"])
-        b2 = (abs(T_em2) * (d_ki + d_R)
-              + self.k_i * self.k_a * abs(w_em) / self.R * d_ka * (1.0 + d_ki)) / (1.0 - d_R)
+        b2 = em_torque_bound(T_em2, w_em, self.k_i, self.k_a, self.R, self.d_R, self.d_ki, self.d_ka)
         b3 = battery_current_bound(x["I_em"], w_em, I_b, E_oc, self.R, self.k_a, self.R_pack,
-                                   d_R, d_ka, d_Ri, self.U_min)
-        b4 = self.k_i * I * (d_ki * abs(U_b4) + self.R_pack * d_Ri * I * (1.0 + d_ki))
+                                   self.d_R, self.d_ka, self.d_Ri, self.U_min)
+        b4 = power_balance_bound(x["I_batt"], U_b4, self.k_i, self.R_pack, self.d_ki, self.d_Ri)
         return [0.0, b2, b3, b4]

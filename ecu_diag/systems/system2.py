@@ -22,7 +22,8 @@ filters [rad/s], fuel used [kg] (for the mass), CUSUM quantities.
 from __future__ import annotations
 
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import battery_current, battery_current_bound, interp
+from ecu_diag.truck_model import (battery_current, battery_current_bound, em_torque_bound, interp,
+                                  power_balance_bound)
 
 
 class System2(DiagnosisSystem):
@@ -40,7 +41,8 @@ class System2(DiagnosisSystem):
 
     def init_residual_state(self) -> dict:
         return {"Uf_c": None, "Uf_s": None, "x3": [0.0, 0.0], "x4": [0.0, 0.0], "engaged": 0,
-                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None}
+                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None, "dyn": None,
+                "x_mass": [0.0, 0.0], "B3": [0.0, 0.0], "B4": [0.0, 0.0]}
 
     def residuals(self, s, x, usable):
         Uf_c = self.voltage_filter(s, "Uf_c", x["U_em_control"])
@@ -65,6 +67,7 @@ class System2(DiagnosisSystem):
             s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
         r3 = r4 = 0.0
         ok4 = abs(Uf_s) >= self.U_filt_min
+        s["dyn"] = None
         if model_ok:
             a = self.dl.a(gear, m)
             T_ice = self.dl.T_ice(x["ice_controller"], x["w_ice"])
@@ -78,14 +81,27 @@ class System2(DiagnosisSystem):
                 s["x3"], s["x4"] = self.rf.init(a, s["w_lp"], b3), self.rf.init(a, s["w_lp"], b4)
             r3 = self.rf.step(s["x3"], a, b3, s["w_in"])
             r4 = self.rf.step(s["x4"], a, b4, s["w_in"])
+            s["dyn"] = (start, u_gb, m, T_em3, U_b, Uf)      # for bounds
         return [r1, r2, r3, r4, r5], [True, in_gear, update, update and ok4, in_gear]
 
     def bounds(self, s, x):
         """T2 as System 1's T3 (truck_model.battery_current_bound); T5, linear in R_em and
-        k_a: |I_em| R d_R + |w_em| k_a d_ka, exact. The dynamic T3 and T4 have none yet:
-        System 2 is not robust (docs/robustness.md)."""
+        k_a: |I_em| R d_R + |w_em| k_a d_ka, exact. T3 and T4, the wheel-torque balance:
+        the road and the truck's mass and rolling resistance (DiagnosisSystem.road_bound),
+        and T_em off the model's, (2.3) by truck_model.em_torque_bound for T3 and the power
+        balance by power_balance_bound / |U_filt| for T4, times u_gb / eta through the
+        residual's filter (filtered_bound): b carries u_gb eta T_em, eta or 1/eta."""
         w_em, I_b2, E_oc = s["model"]
         b2 = battery_current_bound(x["I_em"], w_em, I_b2, E_oc, self.R, self.k_a, self.R_pack,
                                    self.d_R, self.d_ka, self.d_Ri, self.U_min)
         b5 = abs(x["I_em"]) * self.R * self.d_R + abs(w_em) * self.k_a * self.d_ka
-        return [0.0, b2, 0.0, 0.0, b5]
+        b3 = b4 = 0.0
+        if s["dyn"] is not None:
+            start, u_gb, m, T_em3, U_b, Uf = s["dyn"]
+            road = self.road_bound(s, start, m)
+            to_b = u_gb / self.dl.eta
+            e3 = em_torque_bound(T_em3, w_em, self.k_i, self.k_a, self.R, self.d_R, self.d_ki, self.d_ka)
+            e4 = power_balance_bound(x["I_batt"], U_b, self.k_i, self.R_pack, self.d_ki, self.d_Ri) / Uf
+            b3 = road + self.filtered_bound(s, "B3", start, to_b * e3)
+            b4 = road + self.filtered_bound(s, "B4", start, to_b * e4)
+        return [0.0, b2, b3, b4, b5]

@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import filter_gain, interp
+from ecu_diag.truck_model import em_torque_bound, filter_gain, interp, power_balance_bound
 
 
 class System3(DiagnosisSystem):
@@ -64,13 +64,18 @@ class System3(DiagnosisSystem):
         self.tau_soc = sc["soc_derivative_tau_s"]
         self.a_soc = filter_gain(dt, self.tau_soc)
         self.disc_noise = sc["root_disc_sigmas"] * sc["U_batt_sens_sigma"] / (self.R_i * self.R)
+        # T6's speed from the EM off the truck's: c1 w + c2 I_em at most (bounds) [-], [rad/(s A)]
+        self.c1 = self.d_ka / (1.0 - self.d_ka)
+        self.c2 = (self.R / self.k_a) * ((1.0 + self.d_R) / (1.0 - self.d_Ri) - 1.0) / (1.0 - self.d_ka)
 
     def init_residual_state(self) -> dict:
         return {"Uf": None, "x3": [0.0, 0.0], "x4": [[0.0, 0.0] for _ in range(4)],
                 "x5": [0.0, 0.0], "x6": [0.0, 0.0], "x7": [0.0, 0.0],
                 "we6_in": 0.0, "we6_lp": None, "we7_in": 0.0, "we7_lp": None,
                 "soc_lp": None, "engaged": 0, "posed": False,
-                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None}
+                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None, "dyn": None,
+                "x_mass": [0.0, 0.0], "B3": [0.0, 0.0], "B5": [0.0, 0.0], "B7": [0.0, 0.0],
+                "i5_in": 0.0, "i5_lp": None, "x6w": [0.0, 0.0], "x6i": [0.0, 0.0]}
 
     def residuals(self, s, x, usable):
         Uf = self.voltage_filter(s, "Uf", x["U_em_control"])
@@ -105,6 +110,8 @@ class System3(DiagnosisSystem):
         I_em5 = I_b * Ub / Uf_div
         we6 = (Uf - I_em5 * R) / k_a
         self.speed_filters(s, we6, "we6_in", "we6_lp")
+        if self.robust:                 # I_em of T6, filtered as its speed: for bounds
+            self.speed_filters(s, I_em5, "i5_in", "i5_lp")
         if self.t7:
             # dSoC/dt = (SoC - SoC_lp) / tau: the derivative of 1/(tau p + 1), no difference
             I_b7 = -self.C_batt * (x["SoC_est"] - s["soc_lp"]) / self.tau_soc
@@ -120,6 +127,7 @@ class System3(DiagnosisSystem):
         r2 = self.n * U_oc - self.n * self.R_i * I_b2 - Ub
         s["model"] = (w_em, Uf, I_em2, I_b2)   # for bounds
         r3 = r4 = r5 = r6 = r7 = 0.0
+        s["dyn"] = None
         if model_ok:
             s["fuel"] += self.dl.fuel_rate(x["ice_controller"], u_gb * w_gb) * self.dt
             m = self.dl.m0 - s["fuel"]
@@ -164,6 +172,9 @@ class System3(DiagnosisSystem):
                 if start:
                     s["x7"] = self.rf.init(a, s["we7_lp"] * to_gb, b7)
                 r7 = self.rf.step(s["x7"], a, b7, s["we7_in"] * to_gb)
+            # for bounds: the T_em of T3, T5 and T7, T7's battery current and voltage
+            s["dyn"] = (start, u_gb, m, k_i * (Uf - w_em * k_a) / R, k_i * I_em5,
+                        (I_b7, U_b7) if self.t7 else (0.0, 0.0), Uf_div, a, to_gb)
         return ([r1, r2, r3, r4, r5, r6, r7],
                 [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok,
                  update and uf_ok and self.t7])
@@ -172,10 +183,37 @@ class System3(DiagnosisSystem):
         """T2, U = n U_oc - n R_i I with I = I_em |U_f| / U_b and I_em = (U_f - k_a w)/R:
         with R_em, k_a, R_i within (1 +- d) of the model's, I_em moves by at most
         (|I_em| d_R + k_a |w| d_ka / R)/(1 - d_R), exact, and T2 by n R_i ((1 + d_Ri) |U_f|
-        / U_b times that + d_Ri |I|). The dynamic T3-T7 have none yet: System 3 is not
-        robust (docs/robustness.md)."""
+        / U_b times that + d_Ri |I|). The dynamic T3-T7: the road and the truck's mass and
+        rolling resistance (DiagnosisSystem.road_bound), and T_em off the model's, times
+        u_gb / eta through the residual's filter (filtered_bound): T3, (2.3) by
+        truck_model.em_torque_bound; T5, k_i I U / |U_f| with I = (n U_oc - U)/(n R_i),
+        which R_i off by d_Ri moves by d_Ri/(1 - d_Ri), and k_i by d_ki, exact; T7, the
+        power balance by power_balance_bound / |U_f|; T6, T5's, and its speed from the EM,
+        w = (U_f - I R_em)/k_a with I = rho I_em5, rho = R_i / R_i': the truck's speed is
+        (k_a/k_a') (w + I_em5 (R_em - rho R_em')/k_a), off by c1 w + c2 I_em5 with constant
+        |c1| <= d_ka/(1 - d_ka), |c2| <= (R/k_a)((1 + d_R)/(1 - d_Ri) - 1)/(1 - d_ka), which
+        a w' turns into c1 filt(a w') + c2 filt(a I_em5'), both through the residual's own
+        filter (speed_error_bound). T4's roots of (4.8) have no torque bound of their own:
+        their rest is calibrated on the design set (docs/robustness.md)."""
         w_em, Uf, I_em2, I_b2 = s["model"]
         dI_em = (abs(I_em2) * self.d_R + self.k_a * abs(w_em) * self.d_ka / self.R) / (1.0 - self.d_R)
         dI_b = dI_em * abs(Uf) / max(self.U_min, x["U_batt_b"])
         b2 = self.R_pack * ((1.0 + self.d_Ri) * dI_b + self.d_Ri * abs(I_b2))
-        return [0.0, b2, 0.0, 0.0, 0.0, 0.0, 0.0]
+        if s["dyn"] is None:
+            return [0.0, b2, 0.0, 0.0, 0.0, 0.0, 0.0]
+        start, u_gb, m, T_em3, T_em5, (I_b7, U_b7), Uf_div, a, to_gb = s["dyn"]
+        road = self.road_bound(s, start, m)
+        to_b = u_gb / self.dl.eta
+        e3 = em_torque_bound(T_em3, w_em, self.k_i, self.k_a, self.R, self.d_R, self.d_ki, self.d_ka)
+        e5 = abs(T_em5) * (self.d_ki + (1.0 + self.d_ki) * self.d_Ri / (1.0 - self.d_Ri))
+        e7 = power_balance_bound(I_b7, U_b7, self.k_i, self.R_pack, self.d_ki, self.d_Ri) / Uf_div
+        b3 = road + self.filtered_bound(s, "B3", start, to_b * e3)
+        b5 = road + self.filtered_bound(s, "B5", start, to_b * e5)
+        if start:
+            s["x6w"] = self.rf.init(a, s["we6_lp"] * to_gb, 0.0)
+            s["x6i"] = self.rf.init(a, s["i5_lp"] * to_gb, 0.0)
+        aw = self.rf.step(s["x6w"], a, 0.0, s["we6_in"] * to_gb)      # filt(a w')
+        ai = self.rf.step(s["x6i"], a, 0.0, s["i5_in"] * to_gb)       # filt(a I_em5')
+        b6 = b5 + self.c1 * abs(aw) + self.c2 * abs(ai)
+        b7 = road + self.filtered_bound(s, "B7", start, to_b * e7) if self.t7 else 0.0
+        return [0.0, b2, b3, road, b5, b6, b7]
