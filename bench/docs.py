@@ -184,26 +184,84 @@ def _ecu_p99(bench: dict | None, system: int) -> str:
     return "–"
 
 
-def _robust_line(robustness: list[dict] | None) -> str:
-    """One sentence: the shipped robust diagnosis across the envelope, from its study."""
+def _pairs(robustness: list[dict]) -> dict[tuple, dict[bool, dict]]:
+    """The runs both diagnoses made, by (what they drew, system, run): envelope draws by
+    index, FTP75 runs by fault and seed; {key: {robust: row}} with both present."""
+    runs: dict[tuple, dict[bool, dict]] = {}
+    for r in robustness:
+        kind = r["study"].rsplit("_", 1)[0]
+        run = r["draw"].get("index") if "index" in r["draw"] else (r["fault"], r["seed"])
+        runs.setdefault((kind, r["system"], json.dumps(run)), {})[bool(r.get("robust"))] = r
+    return {k: v for k, v in runs.items() if len(v) == 2}
+
+
+def _counts(rows: list[dict]) -> tuple[str, str, str]:
     from bench.stats import upper_bound
-    out = []
-    for system in (1, 2, 3):
-        env = [r for r in robustness or [] if r["system"] == system and r.get("robust")
-               and r["study"].startswith("envelope")]
-        if not env:
-            continue
-        ff = [r for r in env if r["fault"] is None]
-        fr = [r for r in env if r["fault"] is not None]
-        k, w = sum(r["false_alarm"] for r in ff), sum(bool(r["wrong_dtcs"]) for r in env)
-        iso = sum(r["isolation_time_s"] is not None for r in fr)
-        out.append(f"System {system} ships robust ([docs/robustness.md](docs/robustness.md)): "
-                   f"across the operating envelope (cycles, ±3 % grades, energy management, "
-                   f"the plant off the model) {k}/{len(ff)} fault-free draws with a false alarm "
-                   f"(≤ {100 * upper_bound(k, len(ff)):.1f} %), {w}/{len(env)} with a wrong DTC, "
-                   f"{iso}/{len(fr)} faults isolated (`{ROBUSTNESS}`); the row above is its spec "
-                   f"tests'.")
-    return " ".join(out)
+    ff = [r for r in rows if r["fault"] is None]
+    fr = [r for r in rows if r["fault"] is not None]
+    k, w = sum(r["false_alarm"] for r in ff), sum(bool(r["wrong_dtcs"]) for r in rows)
+    iso = sum(r["isolation_time_s"] is not None for r in fr)
+    fa = f"{k}/{len(ff)} (≤ {100 * upper_bound(k, len(ff)):.1f} %)" if ff else "–"
+    return fa, f"{w}/{len(rows)} (≤ {100 * upper_bound(w, len(rows)):.1f} %)", (
+        f"{iso}/{len(fr)}" if fr else "–")
+
+
+def _arrow(robust: str, nominal: str) -> str:
+    return robust if robust == nominal == "–" else f"{robust} → {nominal}"
+
+
+def paired(robustness: list[dict] | None) -> str:
+    """Robust against the spec's tests on the very runs both made (``draw_name``)."""
+    from bench.report import distribution
+    if robustness is None:
+        return _no_evaluation(ROBUSTNESS)
+    pairs = _pairs(robustness)
+    if not pairs:
+        return f"*No runs that both diagnoses made in `{ROBUSTNESS}`.*\n"
+    names = {"envelope": "envelope draws", "delays": "FTP75, nominal plant, a fault at a random time"}
+    lines = ["On the runs both made (the same draws, seeds and fault times); a cell reads robust "
+             "→ the spec's tests. Isolated: the candidate set is the true fault from then to the "
+             "run's end. Bounds: one-sided 95 % Clopper–Pearson.", "",
+             "| runs | system | runs | fault-free runs with a false alarm | runs with a wrong DTC "
+             "| fault runs isolated | median isolation delay |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for kind, system in sorted({(k, s) for k, s, _ in pairs}):
+        mine = [v for (k, s, _), v in pairs.items() if (k, s) == (kind, system)]
+        cells = [_counts([v[robust] for v in mine]) for robust in (True, False)]
+        med = []
+        for robust in (True, False):
+            fr = [v[robust] for v in mine if v[robust]["fault"] is not None]
+            m = distribution(fr, "isolation_time_s")[1] if fr else None
+            med.append("–" if not fr else ("never" if m is None else f"{_g(m)} s"))
+        lines.append(f"| {names.get(kind, kind)} | {system} | {len(mine)} | "
+                     + " | ".join(_arrow(a, b) for a, b in zip(*cells)) + f" | {_arrow(*med)} |")
+    return "\n".join(lines) + "\n"
+
+
+def _robust_line(robustness: list[dict] | None) -> str:
+    """The shipped robust diagnosis across the envelope, beside the spec's tests on the
+    same draws."""
+    pairs = _pairs(robustness or [])
+    env = {s for k, s, _ in pairs if k == "envelope"}
+    if not env:
+        return ""
+    out = ["", "Across the operating envelope (cycles, ±3 % grades, energy management, the plant "
+           f"off the model; `{ROBUSTNESS}`, [docs/robustness.md](docs/robustness.md)), robust "
+           "as shipped → the spec's tests, on the same draws:", "",
+           "| system | draws | fault-free draws with a false alarm | draws with a wrong DTC | "
+           "fault draws isolated |", "| --- | --- | --- | --- | --- |"]
+    for system in sorted(env):
+        mine = [v for (k, s, _), v in pairs.items() if k == "envelope" and s == system]
+        cells = [_counts([v[robust] for v in mine]) for robust in (True, False)]
+        out.append(f"| {system} | {len(mine)} | " + " | ".join(_arrow(a, b) for a, b in zip(*cells)) + " |")
+    alone = []
+    for system in sorted(env):
+        mine = [r for r in robustness or [] if r["system"] == system and r.get("robust")
+                and r["study"].rsplit("_", 1)[0] == "envelope"]
+        fa, wrong, iso = _counts(mine)
+        alone.append(f"System {system} {fa} false alarms, {wrong} wrong DTCs, {iso} isolated")
+    out += ["", f"Robust on every draw it ran: {'; '.join(alone)}."]
+    return "\n".join(out) + "\n"
 
 
 def headline(rows: list[dict] | None, bench: dict | None,
@@ -240,7 +298,7 @@ def headline(rows: list[dict] | None, bench: dict | None,
     if rows is None:
         lines = [_no_evaluation().rstrip()]
     else:
-        lines += ["", f"The plant as the ECU's model: {_studies_caption(rows)} "
+        lines += ["", f"The spec's tests (`robust = false`) on the plant as the ECU's model: {_studies_caption(rows)} "
                   f"(`{EVALUATION}`). Bounds: one-sided 95 % Clopper–Pearson. Off the model "
                   "(mismatch, other cycles, grades, energy management) see "
                   "[docs/evaluation.md](docs/evaluation.md)."]
@@ -342,6 +400,7 @@ def renderers(rows: list[dict] | None, bench: dict | None,
                 for k in ("rates", "delays", "detectability", "mismatch")})
     out.update({f"robustness-{k}": (lambda k=k: statistics(robustness, k, ROBUSTNESS))
                 for k in ("rates", "delays")})
+    out["robustness-paired"] = lambda: paired(robustness)
     out.update({"headline": lambda: headline(rows, bench, robustness),
                 "benchmarks": lambda: benchmarks(bench),
                 "complexity": lambda: complexity(bench)})

@@ -54,6 +54,34 @@ def test_the_expected_generated_blocks_exist():
     assert {"benchmarks", "complexity"} <= set(names["docs/benchmarks.md"])
     for n in (1, 2, 3):
         assert f"evaluation-system{n}" in names[f"docs/system{n}.md"]
+    assert {"robustness-paired", "robustness-rates", "robustness-delays"} <= set(
+        names["docs/robustness.md"])
+
+
+def _row(study, robust, index=None, fault=None, false_alarm=False, wrong=(), isolated=None,
+         seed=1):
+    return {"study": study, "system": 1, "robust": robust, "fault": fault, "seed": seed,
+            "fault_time_s": 10.0 if fault else None, "false_alarm": false_alarm,
+            "wrong_dtcs": list(wrong), "isolation_time_s": isolated,
+            "draw": {} if index is None else {"index": index}}
+
+
+def test_the_paired_table_compares_only_the_runs_both_diagnoses_made():
+    from bench.docs import paired
+    rows = [_row("envelope_robust", True, 0), _row("envelope_nominal", False, 0, false_alarm=True,
+                                                   wrong=["f_pe"]),
+            _row("envelope_robust", True, 1, fault="f_pe", isolated=12.0),
+            _row("envelope_nominal", False, 1, fault="f_pe"),
+            _row("envelope_robust", True, 2, false_alarm=True),         # no nominal twin
+            _row("delays_robust", True, fault="f_pe", isolated=13.0, seed=4),
+            _row("delays_nominal", False, fault="f_pe", isolated=10.5, seed=4),
+            _row("delays_nominal", False, fault="f_pe", isolated=10.5, seed=5)]
+    lines = paired(rows).splitlines()
+    assert ("| envelope draws | 1 | 2 | 0/1 (≤ 95.0 %) → 1/1 (≤ 100.0 %) | 0/2 (≤ 77.6 %) → "
+            "1/2 (≤ 97.5 %) | 1/1 → 0/1 | 2 s → never |") in lines
+    assert any(ln.startswith("| FTP75, nominal plant, a fault at a random time | 1 | 1 | – | "
+                             "0/1 (≤ 95.0 %) → 0/1 (≤ 95.0 %) | 1/1 → 1/1 | 3 s → 0.5 s |")
+               for ln in lines), lines
 
 
 def test_readme_is_short_and_its_quick_start_is_make_demo_and_make_test():

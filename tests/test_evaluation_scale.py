@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from bench.evaluate import evaluate
-from bench.plan import PlanError, load_plan
+from bench.plan import PlanError, expand, load_plan
 from bench.runner import run_job
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -77,6 +77,29 @@ def test_fault_times_are_drawn_in_the_range_and_recorded_per_row(local):
         if r["fault"]:
             assert r["draw"]["fault_time_s"] == r["fault_time_s"]
             assert r["scenario_table"]["faults"][0]["start_s"] == r["fault_time_s"]
+
+
+def test_studies_with_the_same_draw_name_run_the_same_draws_and_fault_times(tmp_path):
+    envelope = Path(__file__).resolve().parent.parent / "bench" / "data" / "envelope.toml"
+    (tmp_path / "sc.toml").write_text('cycle = "ftp75"\n[[faults]]\nname = "f_pe"\n'
+                                      'start_s = 30.0\nmagnitude = 0.5\n')
+    study = ("[[study]]\nname = '{name}'\n{draw_name}systems = [1]\n")
+    text = ""
+    for name, draw_name in (("a", "d"), ("b", "d"), ("c", "")):
+        dn = f"draw_name = '{draw_name}'\n" if draw_name else ""
+        text += (study.format(name=name + "_env", draw_name=dn)
+                 + f"envelope = '{envelope}'\ndraws = 3\n"
+                 + study.format(name=name + "_times", draw_name=dn)
+                 + "scenarios = ['sc.toml']\nseeds = {first = 1, count = 3}\nfault_time_s = [10, 1000]\n")
+    (tmp_path / "plan.toml").write_text(text)
+    jobs = {st.name: expand(st, "digest") for st in load_plan(tmp_path / "plan.toml")}
+
+    def drawn(name):
+        return [(j.scenario.get("cycle"), j.scenario.get("faults"), j.scenario.get("vehicle"))
+                for j in jobs[name]]
+    assert drawn("a_env") == drawn("b_env") != drawn("c_env")
+    assert drawn("a_times") == drawn("b_times") != drawn("c_times")
+    assert {j.id for j in jobs["a_env"]}.isdisjoint(j.id for j in jobs["b_env"])
 
 
 def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_report(tmp_path):
@@ -191,6 +214,8 @@ def test_calibration_seeds_are_refused_for_evaluation(tmp_path):
      "figures = 'yes'\n", "study 'a'.figures"),
     ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
      "diagnosis = 'strong'\n", "study 'a'.diagnosis: expected \"robust\" or \"nominal\""),
+    ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
+     "draw_name = 3\n", "study 'a'.draw_name: expected a name"),
     ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n"
      "magnitudes = {f_em_kj = [0.5]}\n", "magnitudes.f_em_kj: no scenario of the study"),
     ("[[study]]\nname = 'a'\nsystems = [1]\nscenarios = ['sc', 'sc/ff.toml']\n"
