@@ -190,7 +190,7 @@ def _pairs(robustness: list[dict]) -> dict[tuple, dict[bool, dict]]:
     runs: dict[tuple, dict[bool, dict]] = {}
     for r in robustness:
         kind = r["study"].rsplit("_", 1)[0]
-        run = r["draw"].get("index") if "index" in r["draw"] else (r["fault"], r["seed"])
+        run = r["draw"]["index"] if "index" in r["draw"] else (r["fault"], r["seed"])
         runs.setdefault((kind, r["system"], json.dumps(run)), {})[bool(r.get("robust"))] = r
     return {k: v for k, v in runs.items() if len(v) == 2}
 

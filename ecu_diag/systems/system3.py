@@ -141,7 +141,8 @@ class System3(DiagnosisSystem):
             def b(T_em, wg=w_gb, wi=w_ice, Ti=T_ice):
                 return self.dl.b(gear, m, wg, wi, Ti, T_em, brake)
             w_in, w_lp = s["w_in"], s["w_lp"]
-            b3 = b(k_i * (Uf - w_em * k_a) / R)
+            T_em3 = k_i * (Uf - w_em * k_a) / R                        # (2.3)
+            b3 = b(T_em3)
             b5 = b(k_i * I_em5)
             T_ice6 = self.dl.T_ice(x["ice_controller"], u_gb * w6)
             b6 = b(k_i * I_em5, w6, u_gb * w6, T_ice6)
@@ -173,7 +174,7 @@ class System3(DiagnosisSystem):
                     s["x7"] = self.rf.init(a, s["we7_lp"] * to_gb, b7)
                 r7 = self.rf.step(s["x7"], a, b7, s["we7_in"] * to_gb)
             # for bounds: the T_em of T3, T5 and T7, T7's battery current and voltage
-            s["dyn"] = (start, u_gb, m, k_i * (Uf - w_em * k_a) / R, k_i * I_em5,
+            s["dyn"] = (start, u_gb, m, T_em3, k_i * I_em5,
                         (I_b7, U_b7) if self.t7 else (0.0, 0.0), Uf_div, a, to_gb)
         return ([r1, r2, r3, r4, r5, r6, r7],
                 [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok,
@@ -192,8 +193,8 @@ class System3(DiagnosisSystem):
         w = (U_f - I R_em)/k_a with I = rho I_em5, rho = R_i / R_i': the truck's speed is
         (k_a/k_a') (w + I_em5 (R_em - rho R_em')/k_a), off by c1 w + c2 I_em5 with constant
         |c1| <= d_ka/(1 - d_ka), |c2| <= (R/k_a)((1 + d_R)/(1 - d_Ri) - 1)/(1 - d_ka), which
-        a w' turns into c1 filt(a w') + c2 filt(a I_em5'), both through the residual's own
-        filter (speed_error_bound). T4's roots of (4.8) have no torque bound of their own:
+        a w' turns into c1 filt(a w') + c2 filt(a I_em5'), both from filter states of their
+        own (x6w, x6i) like the residual's. T4's roots of (4.8) have no torque bound of their own:
         their rest is calibrated on the design set (docs/robustness.md)."""
         w_em, Uf, I_em2, I_b2 = s["model"]
         dI_em = (abs(I_em2) * self.d_R + self.k_a * abs(w_em) * self.d_ka / self.R) / (1.0 - self.d_R)
