@@ -139,6 +139,9 @@ SYSTEMS = {
 }
 # nu (gear table or number) is checked apart: its length follows model.ratios;
 # lowpass_tau_s = 0 means no low-pass, as leaving it out
+# exoneration, optional: kappa, then per fault the test that clears it and the smallest fault
+# size it assumes (the fault's unit: a factor or an offset)
+EXONERATION = {"test": Text(), "size": Number()}
 TEST = {"faults": Names(), "J": Number(0.0, above=True, optional=True),
         "J_robust": Number(0.0, above=True, optional=True),
         "lowpass_tau_s": Number(0.0, optional=True), "enabled": Flag()}
@@ -182,6 +185,28 @@ def _nu(key: str, nu: Any, n_gears: int) -> None:
                        f"got {got}")
 
 
+def _exoneration(ex: dict, faults: list[str], tests: dict, key: str) -> None:
+    if "kappa" not in ex:
+        raise Invalid(f"{key}.kappa", "missing")
+    POSITIVE.check(f"{key}.kappa", ex["kappa"])
+    for fault, entry in ex.items():
+        if fault == "kappa":
+            continue
+        k = f"{key}.{fault}"
+        if fault not in faults:
+            raise Invalid(k, f"not a fault of this system ({', '.join(faults)})")
+        _walk(_table(k, entry), EXONERATION, k)
+        test = tests.get(entry["test"])
+        if test is None:
+            raise Invalid(f"{k}.test", f"no test {entry['test']!r}")
+        if fault not in test["faults"]:
+            raise Invalid(f"{k}.test", f"{entry['test']} is not sensitive to {fault}: its faults "
+                                       f"are {', '.join(test['faults'])}")
+        if test.get("lowpass_tau_s", 0.0) > 0.0:
+            raise Invalid(f"{k}.test", f"{entry['test']} has a low-pass; a test that exonerates "
+                                       f"has none")
+
+
 def check(cal: dict) -> None:
     """Raise Invalid for the first value of ``cal`` (units stripped) that breaks a rule."""
     _walk(_section(cal, "com"), COM, "com")
@@ -220,6 +245,9 @@ def check(cal: dict) -> None:
             for nu in ("nu", "nu_robust"):
                 if nu in entry:
                     _nu(f"{key}.{nu}", entry[nu], n_gears)
+        if "exoneration" in sc:
+            _exoneration(_table(f"{name}.exoneration", sc["exoneration"]), faults, tests,
+                         f"{name}.exoneration")
     for name, why in needed.items():
         if name not in dtc:
             raise Invalid(f"dtc.{name}", f"missing ({why})")

@@ -13,6 +13,13 @@ Two choices beyond the spec, both calibration data:
 - `latch_alarms`: a test that has alarmed stays alarmed for the rest of the operation
   cycle (ISO 14229-1 testFailedThisOperationCycle), so a fault that is seen only while
   the EM works is not forgotten while it idles. T itself is the spec's CUSUM.
+- `exoneration` (robust systems only): a test that stays silent after the first alarm,
+  while its residual stays below what a fault of at least the stated size would make,
+  clears that fault from the candidates (docs/robustness.md). The evidence is a shadow
+  CUSUM of |d| - |r| - nu - bound, d the residual change such a fault makes: with the
+  fault there and the plant within model.bounds, |r| >= |d| - bound - |noise|, so the
+  shadow sums no more than the noise a fault-free test sums (which nu and J are set for);
+  with the fault absent, it grows by about |d| - nu - bound a tick.
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ class DiagnosisSystem:
     # test name -> signals it reads (its messages must be usable)
     reads: dict[str, tuple[str, ...]] = {}
     dynamic: tuple[str, ...] = ()        # tests with a differential constraint, (4.3)-(4.7)
+    # (test, fault) pairs whose residual change fault_effect knows: what exoneration may use
+    effects: frozenset[tuple[str, str]] = frozenset()
 
     def __init__(self, calibration: dict, signal_message: dict[str, str], dt: float):
         sc = calibration[f"system{self.number}"]
@@ -70,6 +79,17 @@ class DiagnosisSystem:
         self.r_gain = [filter_gain(dt, tests[t]["lowpass_tau_s"]) if tests[t].get("lowpass_tau_s", 0.0) > 0.0
                        else 1.0 for t in self.test_names]
         self.latch = bool(sc.get("latch_alarms", False))
+        # (test index, its name, fault, fault bit, the fault size assumed) per exonerated fault
+        ex = sc.get("exoneration", {}) if self.robust else {}
+        self.kappa = ex.get("kappa", 0.0)
+        self.exoneration = []
+        for f, e in ((f, e) for f, e in ex.items() if f != "kappa"):
+            if e["test"] not in self.test_names or (e["test"], f) not in self.effects:
+                raise CalibrationError(f"calibration: system{self.number}.exoneration.{f}: "
+                                       f"system{self.number} does not exonerate {f} by {e['test']}"
+                                       f" (it can: {', '.join(f'{f2} by {t}' for t, f2 in sorted(self.effects))})")
+            self.exoneration.append((self.test_names.index(e["test"]), e["test"], f,
+                                     1 << self.faults.index(f), float(e["size"])))
         self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
         self.dynamic_needs = frozenset().union(*(n for t, n in zip(self.test_names, self.needs)
                                                  if t in self.dynamic))
@@ -102,6 +122,7 @@ class DiagnosisSystem:
         # on becoming valid
         return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,
                 "bound": [0.0] * self.n_tests, "valid": [False] * self.n_tests, "failed": 0,
+                "shadow": [0.0] * len(self.exoneration), "exonerated": 0,
                 "gear_cmd": None, "gear": 0, **self.init_residual_state()}
 
     def init_residual_state(self) -> dict:
@@ -116,6 +137,35 @@ class DiagnosisSystem:
         put into it on this tick, in the order of ``reads``; called after ``residuals``,
         whose values of the tick it may read from ``state``. Zero where not robust."""
         return [0.0] * len(self.reads)
+
+    def fault_effect(self, test: str, fault: str, size: float, s: dict, x: dict[str, float]) -> float:
+        """The change of ``test``'s residual [its unit] on this tick that ``fault`` of
+        ``size`` would make, for the pairs of ``effects``; called after ``residuals``."""
+        raise NotImplementedError
+
+    def exonerate(self, state: dict, x: dict[str, float], alarmed: int, gear: int) -> int:
+        """The faults cleared on this tick (a bitmask): after the first alarm, each
+        exoneration's shadow CUSUM runs on its test's valid ticks, with the test's
+        (filtered) r and bound of the tick, and its fault is cleared once the shadow passes
+        kappa J while the test has not alarmed. An alarm of the test takes the clearing
+        back; no alarm (latch off) starts everything again."""
+        if not alarmed:
+            state["shadow"] = [0.0] * len(self.exoneration)
+            state["exonerated"] = 0
+            return 0
+        cleared = 0
+        for j, (k, test, fault, bit, size) in enumerate(self.exoneration):
+            if alarmed >> k & 1:
+                continue
+            if state["valid"][k] and not state["exonerated"] >> j & 1:
+                d = abs(self.fault_effect(test, fault, size, state, x))
+                e = state["shadow"][j] + d - abs(state["r"][k]) - self.nu[k][gear] - state["bound"][k]
+                state["shadow"][j] = e if e > 0.0 else 0.0
+                if state["shadow"][j] > self.kappa * self.J[k]:
+                    state["exonerated"] |= 1 << j
+            if state["exonerated"] >> j & 1:
+                cleared |= bit
+        return cleared
 
     def voltage_filter(self, s: dict, key: str, u: float) -> float:
         """U_filt of (2.3) at this tick's sampling instant: the 0.1 s filter (3.5) of the
@@ -194,4 +244,8 @@ class DiagnosisSystem:
                           "r": rk, "T": T[k], "bound": bk})
         if self.latch:
             state["failed"] = alarmed
-        return Outputs(tests, candidates(alarmed, self.masks, self.all_faults), alarmed, gear)
+        c = candidates(alarmed, self.masks, self.all_faults)
+        if self.exoneration:
+            kept = c & ~self.exonerate(state, x, alarmed, gear)
+            c = kept if kept else c          # never clear every candidate of an alarm
+        return Outputs(tests, c, alarmed, gear)

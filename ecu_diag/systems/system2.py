@@ -29,6 +29,7 @@ from ecu_diag.truck_model import (battery_current, battery_current_bound, em_tor
 class System2(DiagnosisSystem):
     number = 2
     dynamic = ("T3", "T4")
+    effects = frozenset({("T5", "f_U_em_sens"), ("T5", "f_em_R")})
     reads = {
         "T1": ("U_em_control", "U_em"),
         "T2": ("I_em", "w_gb", "gear", "I_batt", "SoC_est"),
@@ -83,6 +84,14 @@ class System2(DiagnosisSystem):
             r4 = self.rf.step(s["x4"], a, b4, s["w_in"])
             s["dyn"] = (start, u_gb, m, T_em3, U_b, Uf)      # for bounds
         return [r1, r2, r3, r4, r5], [True, in_gear, update, update and ok4, in_gear]
+
+    def fault_effect(self, test, fault, size, s, x):
+        """T5 = U_filt - R_em I_em - k_a w_em: an offset of ``size`` V on U_em_sens moves
+        U_filt by it (after the 0.1 s filter); R_em times ``size`` gives U_filt - k_a w_em =
+        size R_em I_em, so T5 moves by (size - 1) R_em I_em_sens."""
+        if fault == "f_U_em_sens":
+            return size
+        return (size - 1.0) * self.R * x["I_em"]
 
     def bounds(self, s, x):
         """T2 as System 1's T3 (truck_model.battery_current_bound); T5, linear in R_em and

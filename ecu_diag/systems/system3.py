@@ -44,6 +44,7 @@ from ecu_diag.truck_model import em_torque_bound, filter_gain, interp, power_bal
 class System3(DiagnosisSystem):
     number = 3
     dynamic = ("T3", "T4", "T5", "T6", "T7")
+    effects = frozenset({("T2", "f_U_batt_sens_b")})
     _common = ("w_gb", "gear", "clutch", "U_em_control", "ice_controller", "T_brake_control",
                "SoC_est")
     reads = {
@@ -122,10 +123,8 @@ class System3(DiagnosisSystem):
 
         r1 = Ua - Ub
         I_em2 = (Uf - w_em * k_a) / R
-        I_b2 = I_em2 * abs(Uf) / max(self.U_min, Ub)
-        I_b2 = max(-self.I_max, min(self.I_max, I_b2))          # (3.5): |I_batt| <= 300 A
-        r2 = self.n * U_oc - self.n * self.R_i * I_b2 - Ub
-        s["model"] = (w_em, Uf, I_em2, I_b2)   # for bounds
+        r2, I_b2 = self._t2(U_oc, I_em2, Uf, Ub)
+        s["model"] = (w_em, Uf, I_em2, I_b2, U_oc)   # for bounds and fault_effect
         r3 = r4 = r5 = r6 = r7 = 0.0
         s["dyn"] = None
         if model_ok:
@@ -180,6 +179,20 @@ class System3(DiagnosisSystem):
                 [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok,
                  update and uf_ok and self.t7])
 
+    def _t2(self, U_oc: float, I_em: float, Uf: float, Ub: float) -> tuple[float, float]:
+        """T2's residual [V] and its battery current [A]: U_batt = n U_oc - n R_i I_batt,
+        I_batt = I_em |U_filt| / U_batt_sens_b, within (3.5)'s |I_batt| <= 300 A."""
+        I_b = I_em * abs(Uf) / max(self.U_min, Ub)
+        I_b = max(-self.I_max, min(self.I_max, I_b))
+        return self.n * U_oc - self.n * self.R_i * I_b - Ub, I_b
+
+    def fault_effect(self, test, fault, size, s, x):
+        """T2 with ``size`` V more on U_batt_sens_b, less T2 as it is: the offset enters
+        both as the voltage compared and in I_batt's division."""
+        w_em, Uf, I_em2, I_b2, U_oc = s["model"]
+        Ub = x["U_batt_b"]
+        return self._t2(U_oc, I_em2, Uf, Ub + size)[0] - self._t2(U_oc, I_em2, Uf, Ub)[0]
+
     def bounds(self, s, x):
         """T2, U = n U_oc - n R_i I with I = I_em |U_f| / U_b and I_em = (U_f - k_a w)/R:
         with R_em, k_a, R_i within (1 +- d) of the model's, I_em moves by at most
@@ -196,7 +209,7 @@ class System3(DiagnosisSystem):
         a w' turns into c1 filt(a w') + c2 filt(a I_em5'), both from filter states of their
         own (x6w, x6i) like the residual's. T4's roots of (4.8) have no torque bound of their own:
         their rest is calibrated on the design set (docs/robustness.md)."""
-        w_em, Uf, I_em2, I_b2 = s["model"]
+        w_em, Uf, I_em2, I_b2, _ = s["model"]
         dI_em = (abs(I_em2) * self.d_R + self.k_a * abs(w_em) * self.d_ka / self.R) / (1.0 - self.d_R)
         dI_b = dI_em * abs(Uf) / max(self.U_min, x["U_batt_b"])
         b2 = self.R_pack * ((1.0 + self.d_Ri) * dI_b + self.d_Ri * abs(I_b2))
