@@ -1,0 +1,128 @@
+"""Isolation by exoneration (systems/base.py): a silent test clears a fault it would have
+seen, and never the fault that is there. The shadow CUSUM by hand, then short robust runs
+through the frame path (the envelope-wide rates: docs/robustness.md)."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from bench.loop import run_loop
+from bench.scenarios import SYSTEM_NOISE
+from ecu_diag.calibration import CalibrationError, load_calibration
+from ecu_diag.systems import create
+from plant_sim.scenario import build
+
+CAL = load_calibration()                 # as shipped: robust, with exoneration
+
+
+def _system2(cal=CAL):
+    names = ["U_em_control", "U_em", "I_em", "w_gb", "gear", "I_batt", "SoC_est", "w_ice",
+             "clutch", "ice_controller", "T_brake_control"]
+    return create(2, cal, {n: "M" for n in names}, cal["com"]["tick_period"])
+
+
+def _silent_t5(d, state, r5: float, bound: float, I_em: float = 0.0):
+    k5 = d.test_names.index("T5")
+    state["valid"][k5], state["r"][k5], state["bound"][k5] = True, r5, bound
+    return k5, {"I_em": I_em}
+
+
+def test_a_silent_test_clears_the_fault_once_its_shadow_passes_kappa_j():
+    d = _system2()
+    state, k1 = d.init_state(), d.test_names.index("T1")
+    k5, x = _silent_t5(d, state, r5=0.5, bound=3.0)
+    gear, size = 10, CAL["system2"]["exoneration"]["f_U_em_sens"]["size"]
+    step = size - 0.5 - d.nu[k5][gear] - 3.0        # a tick of |d| - |r| - nu - bound
+    assert step > 0.0
+    need = math.floor(d.kappa * d.J[k5] / step) + 1
+    usens = 1 << d.faults.index("f_U_em_sens")
+    cleared = [d.exonerate(state, x, 1 << k1, gear) for _ in range(need + 5)]
+    assert not any(c & usens for c in cleared[:need - 1])
+    assert all(c & usens for c in cleared[need:])
+    # I_em = 0: no f_em_R could show in T5, so nothing clears it
+    assert not any(c & 1 << d.faults.index("f_em_R") for c in cleared)
+
+
+def test_a_residual_as_large_as_the_fault_would_make_it_clears_nothing():
+    d = _system2()
+    state, k1 = d.init_state(), d.test_names.index("T1")
+    size = CAL["system2"]["exoneration"]["f_U_em_sens"]["size"]
+    _, x = _silent_t5(d, state, r5=size, bound=0.0)
+    assert not any(d.exonerate(state, x, 1 << k1, 10) for _ in range(100_000))
+    assert state["shadow"] == [0.0, 0.0]
+
+
+def test_no_alarm_keeps_no_evidence_and_an_alarm_of_the_test_takes_the_clearing_back():
+    d = _system2()
+    state, k1 = d.init_state(), d.test_names.index("T1")
+    k5, x = _silent_t5(d, state, r5=0.0, bound=0.0)
+    assert not any(d.exonerate(state, x, 0, 10) for _ in range(10_000))   # before any alarm
+    assert state["shadow"] == [0.0, 0.0]
+    while not d.exonerate(state, x, 1 << k1, 10):
+        pass
+    assert not d.exonerate(state, x, 1 << k1 | 1 << k5, 10)
+
+
+def test_the_spec_switch_turns_exoneration_off():
+    spec = copy.deepcopy(CAL)
+    spec["system2"]["robust"] = False
+    assert _system2(spec).exoneration == [] and _system2().exoneration
+
+
+def test_a_pair_the_system_has_no_fault_effect_for_is_refused():
+    cal = copy.deepcopy(CAL)
+    cal["system2"]["exoneration"]["f_em_R"]["test"] = "T3"
+    with pytest.raises(CalibrationError, match=r"system2.exoneration.f_em_R: .* by T3"):
+        _system2(cal)
+
+
+def _trace(system, fault, magnitude, duration):
+    raw = {"cycle": "ftp75", "seed": 2, "duration_s": duration, "noise": SYSTEM_NOISE[system],
+           "faults": [{"name": fault, "start_s": 40.0, "magnitude": magnitude}]}
+    return run_loop(build("test", raw), system, CAL)
+
+
+def _isolated_from(tr, fault: str) -> float | None:
+    """The time from which the candidates are ``fault`` alone to the end, or None."""
+    iso = tr.candidates == 1 << tr.faults.index(fault)
+    if not iso[-1]:
+        return None
+    return float(tr.tick[len(iso) - np.argmin(iso[::-1])] * tr.dt) if not iso.all() else 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("system, fault, magnitude, other, duration", [
+    (2, "f_pe", 0.5, "f_U_em_sens", 300.0),
+    (2, "f_batt_sc", 0.5, "f_em_R", 300.0),   # T5 sees R_em only at high currents
+    (3, "f_U_batt_sens_a", 20.0, "f_U_batt_sens_b", 80.0),
+])
+def test_robust_isolation_clears_the_fault_the_silent_test_would_have_seen(
+        system, fault, magnitude, other, duration):
+    tr = _trace(system, fault, magnitude, duration)
+    assert not tr.alarm[tr.tick * tr.dt < 40.0].any()
+    t_iso = _isolated_from(tr, fault)
+    assert t_iso is not None and t_iso > 40.0
+    # the tick before, ``other`` was a candidate too, and no alarm came or went between:
+    # the silent test cleared it
+    i = int(np.searchsorted(tr.tick * tr.dt, t_iso))
+    assert tr.candidates[i - 1] & 1 << tr.faults.index(other)
+    assert (tr.alarm[i] == tr.alarm[i - 1]).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("system, fault, magnitude, duration", [
+    (2, "f_U_em_sens", 15.0, 80.0),
+    (2, "f_em_R", 0.6, 120.0),
+    (3, "f_U_batt_sens_b", 15.0, 80.0),
+])
+def test_the_fault_that_is_there_is_never_cleared(system, fault, magnitude, duration):
+    # the smallest fault the exoneration assumes, where its margin is least
+    tr = _trace(system, fault, magnitude, duration)
+    bit = 1 << tr.faults.index(fault)
+    alarmed = tr.alarm.any(axis=1)
+    assert alarmed.any() and (tr.candidates[alarmed] & bit).all()
+    assert _isolated_from(tr, fault) is not None
