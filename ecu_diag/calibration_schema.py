@@ -127,14 +127,14 @@ BOUND = Number(0.0, hi=0.5, optional=True)
 # and of the truck's mass m and rolling resistance C_r; grade is |sin theta| of the road
 BOUNDS = {"R_em": BOUND, "k_i": BOUND, "k_a": BOUND, "R_i": BOUND, "m": BOUND, "C_r": BOUND,
           "grade": BOUND}
-_COMMON = {"faults": Names(), "latch_alarms": Flag(), "robust": Flag()}
+COMMON = {"faults": Names(), "latch_alarms": Flag(), "robust": Flag()}
 # the settings of the dynamic tests, (4.3)-(4.7); input_tau_s = 0 is the spec: no input filter
-_DYNAMIC = {"alpha": POSITIVE, "engaged_delay_s": NON_NEGATIVE, "cusum_holdoff_s": NON_NEGATIVE,
+DYNAMIC = {"alpha": POSITIVE, "engaged_delay_s": NON_NEGATIVE, "cusum_holdoff_s": NON_NEGATIVE,
             "reinit_tau_s": POSITIVE, "input_tau_s": NON_NEGATIVE, "U_filt_min": NON_NEGATIVE}
 SYSTEMS = {
-    1: {**_COMMON, "I_batt_valid_max": NON_NEGATIVE},
-    2: {**_COMMON, **_DYNAMIC},
-    3: {**_COMMON, **_DYNAMIC, "soc_derivative_tau_s": POSITIVE,
+    1: {**COMMON, "I_batt_valid_max": NON_NEGATIVE},
+    2: {**COMMON, **DYNAMIC},
+    3: {**COMMON, **DYNAMIC, "soc_derivative_tau_s": POSITIVE,
         "U_batt_sens_sigma": NON_NEGATIVE, "root_disc_sigmas": NON_NEGATIVE},
 }
 # nu (gear table or number) is checked apart: its length follows model.ratios;

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from truckbus.codec import _raw_limits
-from truckbus.e2e import _TABLE, crc_byte_index
+from truckbus.e2e import CRC8_TABLE, crc_byte_index
 
-_CRC_TABLE = np.array(_TABLE, dtype=np.uint8)
+_CRC_TABLE = np.array(CRC8_TABLE, dtype=np.uint8)
 
 
 class BatchCodecError(ValueError):

@@ -18,13 +18,13 @@ def _table() -> list[int]:
     return table
 
 
-_TABLE = _table()
+CRC8_TABLE = _table()
 
 
 def crc8_sae_j1850(data: bytes) -> int:
     crc = 0xFF
     for b in data:
-        crc = _TABLE[crc ^ b]
+        crc = CRC8_TABLE[crc ^ b]
     return crc ^ 0xFF
 
 

@@ -66,7 +66,7 @@ class DiagnosisSystem:
             raise CalibrationError(f"calibration: system{self.number} tests {', '.join(missing)} "
                                    f"have no {nu_key} and {J_key}; run ecu-diag calibrate "
                                    f"--system {self.number}")
-        self.nu = [self._gear_table(tests[t][nu_key]) for t in self.test_names]
+        self.nu = [self.gear_table(tests[t][nu_key]) for t in self.test_names]
         self.J = [float(tests[t][J_key]) for t in self.test_names]
         bounds = calibration["model"].get("bounds", {}) if self.robust else {}
         # relative bounds of the plant's parameters about the model's [-]
@@ -111,7 +111,7 @@ class DiagnosisSystem:
             self.a_in = self.rf.g
             self.U_filt_min = sc["U_filt_min"]
 
-    def _gear_table(self, nu) -> list[float]:
+    def gear_table(self, nu) -> list[float]:
         # a number or a table of n_gears + 1 (load_calibration checked which)
         if isinstance(nu, (int, float)):
             return [float(nu)] * (self.n_gears + 1)

@@ -1,0 +1,168 @@
+"""The C core's host libraries through ctypes, with the Python API it mirrors.
+
+``Core("double")`` or ``Core("float")`` loads ``out/core/libcore_<numeric>.so`` (built by
+``make core``), declares every function's argument and result types, and reads
+``CORE_CALIBRATION`` as a ctypes structure of the generated layout. Its methods take and
+return what the Python functions of the same name do (``crc8_sae_j1850(bytes)``,
+``candidates(alarmed, masks, all_faults)``, ``Driveline``, ``ResidualFilter`` and
+``Validity`` objects), so a test holds the two side by side.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+from ecu_diag.calibration import load_calibration
+from ecu_diag.core.calibration_c import build
+from ecu_diag.core.cstruct import ctypes_type
+from truckbus.dbc import load_database
+
+LIBRARIES = Path(__file__).resolve().parents[2] / "out" / "core"
+REALS = {"double": ctypes.c_double, "float": ctypes.c_float}
+
+
+class CoreNotBuilt(RuntimeError):
+    """The host library is missing; the message says how to build it."""
+
+
+class ValidityOut(ctypes.Structure):
+    """driveline_validity_t of include/driveline.h."""
+    _fields_ = [("engaged", ctypes.c_int32), ("valid", ctypes.c_bool), ("start", ctypes.c_bool),
+                ("update", ctypes.c_bool)]
+
+
+class Core:
+    """One host library of the core. Its CORE_CALIBRATION is read with the layout of the
+    shipped calibration, the one the committed generated files hold (generate --check)."""
+
+    def __init__(self, numeric: str = "double", directory: Path = LIBRARIES):
+        if numeric not in REALS:
+            raise ValueError(f"numeric: expected one of {', '.join(REALS)}, got {numeric!r}")
+        path = Path(directory) / f"libcore_{numeric}.so"
+        if not path.is_file():
+            raise CoreNotBuilt(f"{path}: the C core is not built; run make core")
+        self.numeric, self.path = numeric, path
+        self.lib = lib = ctypes.CDLL(str(path))
+        real = self.real = REALS[numeric]
+        u8, u32, i32, size = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_int32, ctypes.c_size_t
+        layout, _ = build(load_calibration(), load_database())
+        self.types: dict[str, type] = {}      # every generated struct type by its C name
+        self.calibration = ctypes_type(layout, real, self.types).in_dll(lib, "CORE_CALIBRATION")
+        dl, rf, val = (ctypes.POINTER(self.types[n]) for n in
+                       ("core_driveline_t", "core_residual_filter_t", "core_validity_t"))
+        signatures = {
+            "e2e_crc8_sae_j1850": (u8, [ctypes.POINTER(u8), size]),
+            "e2e_frame_crc": (u8, [ctypes.POINTER(u8), size, size]),
+            "e2e_next_counter": (u8, [u8]),
+            "cusum_step": (real, [real] * 3),
+            "isolation_candidates": (u32, [u32, ctypes.POINTER(u32), i32, u32]),
+            "truck_model_interp": (real, [real, ctypes.POINTER(real), ctypes.POINTER(real), i32]),
+            "truck_model_battery_current": (real, [real] * 5),
+            "truck_model_battery_current_bound": (real, [real] * 11),
+            "truck_model_em_torque_bound": (real, [real] * 8),
+            "truck_model_power_balance_bound": (real, [real] * 6),
+            "driveline_a": (real, [dl, i32, real]),
+            "driveline_T_ice": (real, [dl, real, real]),
+            "driveline_fuel_rate": (real, [dl, real, real]),
+            "driveline_b": (real, [dl, i32] + [real] * 6),
+            "driveline_road_bound": (real, [dl] + [real] * 4),
+            "driveline_residual_filter_init": (None, [rf, ctypes.POINTER(real)] + [real] * 3),
+            "driveline_residual_filter_step": (real, [rf, ctypes.POINTER(real)] + [real] * 3),
+            "driveline_validity_step": (ValidityOut, [val, i32, ctypes.c_bool]),
+        }
+        for name, (restype, argtypes) in signatures.items():
+            f = getattr(lib, name)
+            f.restype, f.argtypes = restype, argtypes
+        # the Python module-level functions of ecu_diag.truck_model, one for one
+        self.battery_current = lib.truck_model_battery_current
+        self.battery_current_bound = lib.truck_model_battery_current_bound
+        self.em_torque_bound = lib.truck_model_em_torque_bound
+        self.power_balance_bound = lib.truck_model_power_balance_bound
+        self.cusum_step = lib.cusum_step
+        self.next_counter = lib.e2e_next_counter
+
+    # -- truckbus.e2e --------------------------------------------------------------------
+    def crc8_sae_j1850(self, data: bytes) -> int:
+        buf = (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data.ljust(1, b"\0"))
+        return self.lib.e2e_crc8_sae_j1850(buf, len(data))
+
+    def frame_crc(self, data: bytes, crc_index: int) -> int:
+        buf = (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data.ljust(1, b"\0"))
+        return self.lib.e2e_frame_crc(buf, len(data), crc_index)
+
+    # -- ecu_diag.isolation and truck_model ----------------------------------------------
+    def candidates(self, alarmed: int, masks: list[int], all_faults: int) -> int:
+        arr = (ctypes.c_uint32 * max(len(masks), 1))(*masks)
+        return self.lib.isolation_candidates(alarmed, arr, len(masks), all_faults)
+
+    def interp(self, x: float, xs: list[float], ys: list[float]) -> float:
+        n = len(xs)
+        return self.lib.truck_model_interp(x, (self.real * n)(*xs), (self.real * n)(*ys), n)
+
+    # -- ecu_diag.driveline ---------------------------------------------------------------
+    def driveline(self) -> Driveline:
+        """The calibration's Driveline, CORE_CALIBRATION.derived.driveline."""
+        return Driveline(self, self.calibration.derived.driveline)
+
+    def residual_filter(self, alpha: float, e: float, g: float) -> ResidualFilter:
+        return ResidualFilter(self, self.types["core_residual_filter_t"](alpha, e, g))
+
+    def validity(self, delay: int, holdoff: int) -> Validity:
+        return Validity(self, self.types["core_validity_t"](delay, holdoff))
+
+
+class Driveline:
+    """ecu_diag.driveline.Driveline's methods over a core_driveline_t."""
+
+    def __init__(self, core: Core, constants):
+        self.lib, self.dl = core.lib, ctypes.byref(constants)
+        self.constants = constants
+
+    def a(self, gear: int, m: float) -> float:
+        return self.lib.driveline_a(self.dl, gear, m)
+
+    def T_ice(self, ice_controller: float, w_ice: float) -> float:
+        return self.lib.driveline_T_ice(self.dl, ice_controller, w_ice)
+
+    def fuel_rate(self, ice_controller: float, w_ice: float) -> float:
+        return self.lib.driveline_fuel_rate(self.dl, ice_controller, w_ice)
+
+    def b(self, gear: int, m: float, w_gb: float, w_ice: float, T_ice: float, T_em: float,
+          T_brake_control: float) -> float:
+        return self.lib.driveline_b(self.dl, gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control)
+
+    def road_bound(self, m: float, d_m: float, d_Cr: float, grade: float) -> float:
+        return self.lib.driveline_road_bound(self.dl, m, d_m, d_Cr, grade)
+
+
+class ResidualFilter:
+    """ecu_diag.driveline.ResidualFilter over a core_residual_filter_t: the state is a
+    list [x, b_f], updated in place by step as the Python's."""
+
+    def __init__(self, core: Core, constants):
+        self.lib, self.real, self.rf = core.lib, core.real, ctypes.byref(constants)
+        self.constants = constants
+
+    def init(self, a: float, w_init: float, b: float) -> list[float]:
+        x = (self.real * 2)()
+        self.lib.driveline_residual_filter_init(self.rf, x, a, w_init, b)
+        return list(x)
+
+    def step(self, st: list[float], a: float, b: float, w: float) -> float:
+        x = (self.real * 2)(*st)
+        r = self.lib.driveline_residual_filter_step(self.rf, x, a, b, w)
+        st[:] = list(x)
+        return r
+
+
+class Validity:
+    """ecu_diag.driveline.Validity over a core_validity_t."""
+
+    def __init__(self, core: Core, constants):
+        self.lib, self.v = core.lib, ctypes.byref(constants)
+        self.constants = constants
+
+    def step(self, ticks_engaged: int, engaged: bool) -> tuple[int, bool, bool, bool]:
+        out = self.lib.driveline_validity_step(self.v, ticks_engaged, engaged)
+        return out.engaged, out.valid, out.start, out.update

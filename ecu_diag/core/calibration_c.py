@@ -1,0 +1,273 @@
+"""The ECU's calibration as the C core's one ``const core_calibration_t CORE_CALIBRATION``:
+its layout and value, read from ``load_calibration``'s dict and from the Python objects
+that the on-board code builds from it, so that every number is the one the Python uses.
+
+The rules, by which a reader maps a TOML key to its C member:
+
+- Only keys with a rule in ``ecu_diag.calibration_schema`` are written (no units, sources,
+  comments). A TOML table becomes a struct type ``core_<dotted path>_t``: ``[com]`` is
+  ``CORE_CALIBRATION.com`` of ``core_com_t``, ``model.driveline.r_w`` is
+  ``CORE_CALIBRATION.model.driveline.r_w``.
+- A number becomes ``real_t``; it becomes ``int32_t`` where its schema rule is a whole
+  number (``Number(whole=True)``: COUNT and ONE_OR_MORE, as n_cells, timeout_ticks,
+  confirm_ticks, N_cyl, and the DTC codes uds, spn, fmi). A list of numbers becomes
+  ``real_t <name>[CORE_LEN_<PATH>_<NAME>]`` and ``int32_t n_<name>``. A flag becomes
+  ``bool``. An optional number or flag left out is 0 or false, as the Python's
+  ``.get(key, 0.0)``; so is every bound of a missing ``[model.bounds]``.
+- Strings only where diagnostics output names something: DTC descriptions and the names
+  of DTCs, faults and tests, as ``const char *``.
+- ``[dtc.<name>]`` becomes ``dtc[k]`` (``core_dtc_t``, in file order, ``name`` its key) and
+  ``n_dtc``.
+- ``[systemN]`` becomes ``CORE_CALIBRATION.systemN`` (``core_systemN_t``): ``.common``
+  (``core_system_t``) holds the keys every system has and the system as
+  ``systems/base.py`` builds it: ``faults`` and ``all_faults``; its enabled tests in
+  calibration order (``core_test_t``: name, nu, J, nu_robust, J_robust, each nu a gear
+  table of n_gears + 1 entries, a number expanded; lowpass_tau_s and its gain r_gain)
+  with ``masks[k]`` the fault set of test k (bit i for fault i, ``isolation.fault_masks``);
+  ``robust``, ``latch_alarms``; and when robust, ``kappa`` and the exoneration entries
+  (test index, fault bit, size) in file order. ``.dynamic`` (``core_dynamic_t``, Systems 2
+  and 3) holds the dynamic tests' settings with their ResidualFilter, Validity and filter
+  gains; the system's other keys are members of ``core_systemN_t`` itself. A pair nu and J
+  (or nu_robust and J_robust) the file lacks is written as zeros (J = 0: not calibrated,
+  as the schema has J > 0); a system that lacks the pair its robust flag picks is
+  refused, as systems/base.py refuses it.
+- ``CORE_CALIBRATION.derived`` holds what the step would otherwise compute from the above:
+  reciprocals of the constants it divides by, R_pack, the gain of tau_U, and the
+  Driveline object's constants (``core_driveline_t``). No ``exp`` runs on board: every
+  filter gain is ``truck_model.filter_gain`` (or ResidualFilter's ``exp(-alpha dt)``) here.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ecu_diag import calibration_schema as schema
+from ecu_diag.calibration_schema import Flag, Number, Numbers, Text
+from ecu_diag.core.cstruct import BOOL, INT32, REAL, TEXT, UINT32, Dim, Field, Scalar, Struct
+from ecu_diag.driveline import Driveline
+from ecu_diag.isolation import fault_masks
+from ecu_diag.systems import create
+from truckbus.dbc import PLANT, messages_from
+
+
+def _scalar_type(rule) -> Scalar:
+    if isinstance(rule, Number):
+        return INT32 if rule.whole else REAL
+    if isinstance(rule, Flag):
+        return BOOL
+    if isinstance(rule, Text):
+        return TEXT
+    raise TypeError(f"no C type for {rule!r}")
+
+
+def _convert(t: Scalar, v):
+    return float(v) if t is REAL else v
+
+
+def _default(t: Scalar):
+    return {REAL: 0.0, INT32: 0, BOOL: False}[t]
+
+
+def _scalars(schema_part: dict, values: dict, keys) -> tuple[list[Field], dict]:
+    fields, value = [], {}
+    for key in keys:
+        t = _scalar_type(schema_part[key])
+        fields.append(Field(key, t))
+        value[key] = _convert(t, values[key]) if key in values else _default(t)
+    return fields, value
+
+
+def _table(path: str, schema_part: dict, values: dict) -> tuple[Struct, dict]:
+    """A TOML table by its schema: nested tables, lists of numbers, scalars."""
+    fields, value = [], {}
+    for key, rule in schema_part.items():
+        if isinstance(rule, dict):
+            t, v = _table(f"{path}.{key}", rule, values.get(key, {}))
+            fields.append(Field(key, t))
+            value[key] = v
+        elif isinstance(rule, Numbers):
+            dim = Dim(f"CORE_LEN_{path}_{key}".replace(".", "_").upper(), len(values[key]))
+            fields += [Field(f"n_{key}", INT32), Field(key, REAL, dim)]
+            value[f"n_{key}"] = len(values[key])
+            value[key] = [float(x) for x in values[key]]
+        else:
+            f, v = _scalars(schema_part, values, [key])
+            fields += f
+            value.update(v)
+    names = [f.name for f in fields]
+    assert len(set(names)) == len(names), f"{path}: a member name twice in {names}"
+    return Struct(f"core_{path.replace('.', '_')}_t", tuple(fields), f"[{path}]"), value
+
+
+def _model(model: dict) -> tuple[Struct, dict]:
+    t, v = _table("model", schema.MODEL, model)
+    bt, bv = _table("model.bounds", schema.BOUNDS, model.get("bounds", {}))
+    return Struct(t.name, (*t.fields, Field("bounds", bt)), t.doc), {**v, "bounds": bv}
+
+
+def _dtc(dtc: dict) -> tuple[Field, Field, dict]:
+    t, _ = _table("dtc", schema.DTC, next(iter(dtc.values())))
+    t = Struct(t.name, (Field("name", TEXT), *t.fields), "[dtc.<name>]")
+    entries = [{"name": name, **_table("dtc", schema.DTC, entry)[1]} for name, entry in dtc.items()]
+    dim = Dim("CORE_N_DTC", len(entries))
+    return Field("n_dtc", INT32), Field("dtc", t, dim), {"n_dtc": len(entries), "dtc": entries}
+
+
+# -- the systems ---------------------------------------------------------------------------
+
+_GEAR = "CORE_GEAR_TABLE_LEN"
+_DRIVELINE_ATTR = {"drag": "_drag", "roll": "_roll", "fa": "_fa", "fb": "_fb"}
+
+
+def _driveline(dl: Driveline, ratios_dim: Dim) -> tuple[Struct, dict]:
+    """The Driveline object's attributes, and the products and quotients of them its
+    methods compute on every call, computed here as they compute them."""
+    names = ["u_em", "u_f", "r_w", "m0", "J_side", "drag", "roll", "k_roll", "w_bf", "C_r", "g",
+             "c_mass", "eta", "T_loss0", "c_loss", "w_lf", "V_d", "eta_term", "fa", "fb", "p_me0g",
+             "H", "w_stop"]
+    attrs = {_DRIVELINE_ATTR.get(n, n) for n in names} | {"ratios"}
+    assert attrs == set(vars(dl)), f"Driveline's attributes changed: {sorted(set(vars(dl)) ^ attrs)}"
+    value = {n: float(getattr(dl, _DRIVELINE_ATTR.get(n, n))) for n in names}
+    value |= {"n_ratios": len(dl.ratios), "ratios": [float(u) for u in dl.ratios],
+              "r_w_sq": dl.r_w ** 2, "u_f_sq": dl.u_f ** 2, "u_em_u_f": dl.u_em * dl.u_f,
+              "inv_eta": 1.0 / dl.eta, "four_pi": 4.0 * math.pi, "four_pi_H": 4.0 * math.pi * dl.H}
+    docs = {"drag": "Driveline._drag", "roll": "Driveline._roll", "fa": "Driveline._fa",
+            "fb": "Driveline._fb", "r_w_sq": "r_w ** 2", "u_f_sq": "u_f ** 2",
+            "u_em_u_f": "u_em * u_f", "inv_eta": "1 / eta", "four_pi": "4 pi",
+            "four_pi_H": "4 pi H"}
+    fields = [Field("n_ratios", INT32), Field("ratios", REAL, ratios_dim)]
+    fields += [Field(n, REAL, doc=docs.get(n, "")) for n in value if n not in ("n_ratios", "ratios")]
+    return Struct("core_driveline_t", tuple(fields),
+                  "ecu_diag.driveline.Driveline's constants, from the Python's own object"), value
+
+
+def _gear_tables(system, entry: dict, nu_key: str, J_key: str) -> tuple[list[float], float]:
+    if nu_key not in entry or J_key not in entry:
+        return [0.0] * (system.n_gears + 1), 0.0
+    return system.gear_table(entry[nu_key]), float(entry[J_key])
+
+
+def _tests(system, sc: dict, gear: Dim, max_tests: Dim) -> tuple[list[Field], dict]:
+    test_t = Struct("core_test_t", (
+        Field("name", TEXT), Field("nu", REAL, gear), Field("J", REAL),
+        Field("nu_robust", REAL, gear), Field("J_robust", REAL), Field("lowpass_tau_s", REAL),
+        Field("r_gain", REAL, doc="filter_gain(tick_period, lowpass_tau_s), 1 without a low-pass")),
+        "an enabled test of [systemN.tests.<name>]")
+    handled = {"faults", "J", "J_robust", "lowpass_tau_s", "enabled"}
+    assert set(schema.TEST) == handled, f"test keys changed: {sorted(set(schema.TEST) ^ handled)}"
+    tests = []
+    for k, name in enumerate(system.test_names):
+        entry = sc["tests"][name]
+        nu, J = _gear_tables(system, entry, "nu", "J")
+        nu_r, J_r = _gear_tables(system, entry, "nu_robust", "J_robust")
+        picked = (nu_r, J_r) if system.robust else (nu, J)
+        assert picked == (system.nu[k], system.J[k]), f"{name}: not the pair systems/base.py picks"
+        tests.append({"name": name, "nu": nu, "J": J, "nu_robust": nu_r, "J_robust": J_r,
+                      "lowpass_tau_s": float(entry.get("lowpass_tau_s", 0.0)),
+                      "r_gain": float(system.r_gain[k])})
+    masks = fault_masks(system.faults, system.structure, system.test_names)
+    assert masks == system.masks
+    fields = [Field("n_tests", INT32), Field("tests", test_t, max_tests),
+              Field("masks", UINT32, max_tests, "bit i: fault i is in test k's fault set")]
+    return fields, {"n_tests": len(tests), "tests": tests, "masks": masks}
+
+
+def _common(system, sc: dict, dims: dict[str, Dim]) -> tuple[Struct, dict]:
+    flags = [k for k in schema.COMMON if k != "faults"]
+    flag_fields, flag_value = _scalars(schema.COMMON, sc, flags)
+    test_fields, test_value = _tests(system, sc, dims["gear"], dims["tests"])
+    ex_t = Struct("core_exoneration_t", (Field("test", INT32, doc="index into tests"),
+                                         Field("fault_bit", UINT32), Field("size", REAL)),
+                  "an entry of [systemN.exoneration] (robust systems only)")
+    assert set(schema.EXONERATION) == {"test", "size"}
+    fields = (Field("n_faults", INT32), Field("faults", TEXT, dims["faults"]),
+              Field("all_faults", UINT32), *flag_fields, *test_fields, Field("kappa", REAL),
+              Field("n_exoneration", INT32), Field("exoneration", ex_t, dims["exoneration"]))
+    value = {"n_faults": len(system.faults), "faults": list(system.faults),
+             "all_faults": system.all_faults, **flag_value, **test_value,
+             "kappa": float(system.kappa), "n_exoneration": len(system.exoneration),
+             "exoneration": [{"test": k, "fault_bit": bit, "size": size}
+                             for k, _, _, bit, size in system.exoneration]}
+    assert value["robust"] == system.robust and value["latch_alarms"] == system.latch
+    return Struct("core_system_t", fields, "what every system has: systems/base.py"), value
+
+
+def _dynamic(system, sc: dict) -> tuple[Struct, dict]:
+    fields, value = _scalars(schema.DYNAMIC, sc, list(schema.DYNAMIC))
+    rf_t = Struct("core_residual_filter_t", (Field("alpha", REAL), Field("e", REAL, doc="exp(-alpha dt)"),
+                                             Field("g", REAL, doc="input filter gain, 1 without")),
+                  "ecu_diag.driveline.ResidualFilter")
+    v_t = Struct("core_validity_t", (Field("delay", INT32), Field("holdoff", INT32)),
+                 "ecu_diag.driveline.Validity [ticks]")
+    fields += [Field("rf", rf_t), Field("validity", v_t),
+               Field("a_lp", REAL, doc="filter_gain(tick_period, reinit_tau_s)"),
+               Field("a_in", REAL, doc="the input filter's gain, rf.g")]
+    rf, val = system.rf, system.validity
+    value |= {"rf": {"alpha": float(rf.alpha), "e": rf.e, "g": float(rf.g)},
+              "validity": {"delay": val.delay, "holdoff": val.holdoff},
+              "a_lp": system.a_lp, "a_in": float(system.a_in)}
+    return Struct("core_dynamic_t", tuple(fields), "the dynamic tests' settings, (4.3)-(4.7)"), value
+
+
+# the systems' own members the Python computes from their keys
+_OWN_DERIVED = {3: {"a_soc": ("filter_gain(tick_period, soc_derivative_tau_s)", lambda s: s.a_soc)}}
+
+
+def _system(n: int, system, sc: dict, dims: dict[str, Dim]) -> tuple[Struct, dict]:
+    common_t, common_v = _common(system, sc, dims)
+    fields, value = [Field("common", common_t)], {"common": common_v}
+    keys = set(schema.SYSTEMS[n])
+    if set(schema.DYNAMIC) <= keys:
+        dyn_t, dyn_v = _dynamic(system, sc)
+        fields.append(Field("dynamic", dyn_t))
+        value["dynamic"] = dyn_v
+    own = [k for k in schema.SYSTEMS[n] if k not in schema.COMMON and k not in schema.DYNAMIC]
+    own_fields, own_value = _scalars(schema.SYSTEMS[n], sc, own)
+    fields += own_fields
+    value |= own_value
+    for name, (doc, get) in _OWN_DERIVED.get(n, {}).items():
+        fields.append(Field(name, REAL, doc=doc))
+        value[name] = float(get(system))
+    return Struct(f"core_system{n}_t", tuple(fields), f"[system{n}]"), value
+
+
+def _derived(cal: dict, system, dl: Driveline, ratios_dim: Dim) -> tuple[Struct, dict]:
+    m, d, dt = cal["model"], cal["model"]["driveline"], cal["com"]["tick_period"]
+    value = {"inv_tick_period": 1.0 / dt, "inv_R_em": 1.0 / m["R_em"], "inv_k_i": 1.0 / m["k_i"],
+             "inv_k_a": 1.0 / m["k_a"], "inv_u_em": 1.0 / m["u_em"], "inv_n_cells": 1.0 / m["n_cells"],
+             "inv_R_i": 1.0 / m["R_i"], "R_pack": float(system.R_pack),
+             "inv_R_pack": 1.0 / system.R_pack, "inv_U_batt_min": 1.0 / m["U_batt_min"],
+             "inv_u_final": 1.0 / d["u_final"], "inv_r_w": 1.0 / d["r_w"], "aU": system.aU}
+    docs = {"R_pack": "n_cells R_i [ohm]", "aU": "filter_gain(tick_period, tau_U): U_filt of (3.5)"}
+    dl_t, dl_v = _driveline(dl, ratios_dim)
+    fields = [Field(k, REAL, doc=docs.get(k, "")) for k in value] + [Field("driveline", dl_t)]
+    return (Struct("core_derived_t", tuple(fields), "computed once here, so the step does not"),
+            {**value, "driveline": dl_v})
+
+
+def build(cal: dict, db) -> tuple[Struct, dict]:
+    """The layout and value of CORE_CALIBRATION for ``cal`` (as load_calibration gives it)
+    and the CAN database ``db``; raises CalibrationError for a system the ECU refuses."""
+    dt = cal["com"]["tick_period"]
+    signal_message = {s.name: m.name for m in messages_from(db, PLANT) for s in m.signals}
+    systems = {n: create(n, cal, signal_message, dt) for n in schema.SYSTEMS}
+    com_t, com_v = _table("com", schema.COM, cal["com"])
+    n_dtc, dtc, dtc_v = _dtc(cal["dtc"])
+    model_t, model_v = _model(cal["model"])
+    ratios_dim = next(f.dim for f in model_t.fields if f.name == "ratios")
+    dims = {"gear": Dim(_GEAR, ratios_dim.size + 1),
+            "tests": Dim("CORE_MAX_TESTS", max(s.n_tests for s in systems.values())),
+            "faults": Dim("CORE_MAX_FAULTS", max(len(s.faults) for s in systems.values())),
+            "exoneration": Dim("CORE_MAX_EXONERATIONS",
+                               max(1, *(len(s.exoneration) for s in systems.values())))}
+    assert dims["faults"].size <= 32 and dims["tests"].size <= 32, "bitmasks of 32 bits"
+    fields = [Field("com", com_t), n_dtc, dtc, Field("model", model_t)]
+    value = {"com": com_v, **dtc_v, "model": model_v}
+    for n, system in systems.items():
+        t, v = _system(n, system, cal[f"system{n}"], dims)
+        fields.append(Field(f"system{n}", t))
+        value[f"system{n}"] = v
+    der_t, der_v = _derived(cal, systems[1], Driveline(cal["model"]), ratios_dim)
+    fields.append(Field("derived", der_t))
+    value["derived"] = der_v
+    return Struct("core_calibration_t", tuple(fields), "the ECU's calibration"), value

@@ -1,0 +1,29 @@
+/* The core's numeric types: real_t is double, or float when compiled with -DCORE_FLOAT32
+ * (the Cortex-M4F's FPU is single precision). Integers are <stdint.h>'s fixed widths.
+ *
+ * REAL_C(x) writes a constant as a real_t, so the float build converts it explicitly
+ * (-Wconversion) and the double build keeps it exact. core_sqrt, core_fabs and
+ * core_exp are the <math.h> functions of real_t's precision. */
+#ifndef CORE_TYPES_H
+#define CORE_TYPES_H
+
+#include <math.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef CORE_FLOAT32
+typedef float real_t;
+#define core_sqrt(x) sqrtf(x)
+#define core_fabs(x) fabsf(x)
+#define core_exp(x) expf(x)
+#else
+typedef double real_t;
+#define core_sqrt(x) sqrt(x)
+#define core_fabs(x) fabs(x)
+#define core_exp(x) exp(x)
+#endif
+
+#define REAL_C(x) ((real_t)(x))
+
+#endif

@@ -1,0 +1,383 @@
+"""Each function of the C core against its Python original, on hypothesis-generated inputs
+over the physical ranges: the double build within 1e-12 relative (it does the Python's
+operations in its order, so it is bit for bit equal wherever measured), the float build
+within the tolerance stated per function, as measured; the CRC, the counter, isolation and
+Validity exactly."""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import subprocess
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, assume, example, given, settings, target, strategies as st
+
+from ecu_diag import truck_model
+from ecu_diag.calibration import load_calibration
+from ecu_diag.core.binding import Core
+from ecu_diag.cusum import cusum_step
+from ecu_diag.driveline import Driveline, ResidualFilter, Validity
+from ecu_diag.isolation import candidates
+from truckbus import e2e
+
+ROOT = Path(__file__).parent.parent
+CAL = load_calibration()
+MODEL = CAL["model"]
+DOUBLE_RTOL = 1e-12
+# The float build: |C - Python| <= rtol max(|Python|, scale), scale the size of the terms
+# the result is made of (a number: a floor in the result's unit; None: given per example).
+# rtol is about twice the largest difference measured (the comment: over 2000 examples of
+# these strategies each, with hypothesis' targeting, and the examples of _run). The Python
+# runs in double on the same float32 inputs; the float build holds its constants rounded.
+FLOAT_TOL = {
+    "cusum_step": (3e-7, None),                 # 1.1e-7 of T + |r| + nu
+    "interp": (5e-7, None),                     # 2.3e-7 of the table's largest |y|
+    "battery_current": (1e-3, 1e-3),            # 3.1e-4 at the double root; floor 1 mA
+    "battery_current_bound": (1e-3, 1e-3),      # 3.7e-4 with U just above U_min; floor 1 mA
+    "em_torque_bound": (6e-7, 1e-3),            # 2.9e-7; floor 1 mN m
+    "power_balance_bound": (5e-7, 1e-3),        # 2.3e-7; floor 1 mN m V
+    "a": (3e-7, 1e-3),                          # 1.3e-7
+    "T_ice": (5e-7, None),                      # 2.0e-7 of the fuel and friction terms
+    "fuel_rate": (3e-7, 1e-9),                  # 1.2e-7; floor 1 ug/s
+    "b": (5e-7, None),                          # 1.9e-7 of its terms' sizes
+    "road_bound": (6e-7, None),                 # 2.9e-7 of the force before m g C_r
+    "residual_filter": (2e-6, None),            # 6.4e-7 of alpha a |w| + |b|, 50 ticks
+}
+
+
+@pytest.fixture(scope="module")
+def cores() -> dict[str, Core]:
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    p = subprocess.run(["make", "--no-print-directory", "-s", "core"], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return {n: Core(n) for n in ("double", "float")}
+
+
+def f32(x: float) -> float:
+    return struct.unpack("f", struct.pack("f", x))[0]
+
+
+def reals(numeric: str, lo: float, hi: float):
+    """Floats in [lo, hi] the build can take exactly (lo and hi exact in float32)."""
+    return st.floats(lo, hi, width=64 if numeric == "double" else 32, allow_subnormal=False)
+
+
+class Agreement:
+    """The largest difference of one function's C results from the Python's, relative to
+    the result (double) or to max(|result|, scale) (float)."""
+
+    def __init__(self, name: str, numeric: str):
+        self.name, self.numeric = name, numeric
+        self.rtol, self.scale = (DOUBLE_RTOL, 0.0) if numeric == "double" else FLOAT_TOL[name]
+        self.worst = self.example = 0.0
+
+    def see(self, c: float, p: float, what: str = "", scale: float | None = None) -> None:
+        d = abs(c - p)
+        ref = abs(p) if self.numeric == "double" else max(abs(p), self.scale or scale)
+        rel = d / ref if ref else (0.0 if d == 0.0 else float("inf"))
+        self.worst, self.example = max(self.worst, rel), max(self.example, rel)
+        assert rel <= self.rtol, (
+            f"{self.name} ({self.numeric}{what}): C {c!r}, Python {p!r}, difference {d:.3g}, "
+            f"{rel:.3g} relative; the largest measured so far {self.worst:.3g}")
+
+    def done(self) -> None:
+        print(f"\n{self.name} {self.numeric}: largest difference {self.worst:.3g} relative")
+        assert self.worst <= self.rtol, (
+            f"{self.name} ({self.numeric}): measured largest difference {self.worst:.3g} relative, "
+            f"more than {self.rtol:g}")
+
+
+NUMERIC = pytest.mark.parametrize("numeric", ["double", "float"])
+EXAMPLES = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _run(check, name: str, numeric: str, *strategies, examples=()) -> None:
+    """check(agreement, *args) over the strategies' tuples, and over ``examples`` (inputs
+    where the float build is known to lose most, so the measured figure holds them)."""
+    agreement = Agreement(name, numeric)
+
+    @EXAMPLES
+    @given(st.tuples(*strategies))
+    def run(args):
+        agreement.example = 0.0
+        check(agreement, *args)
+        target(min(agreement.example, 1.0), label=name)     # search for the largest
+
+    for args in examples:
+        run = example(args)(run)
+    run()
+    agreement.done()
+
+
+# -- e2e: exactly ---------------------------------------------------------------------------
+
+@NUMERIC
+def test_crc_of_random_frames_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    assert core.crc8_sae_j1850(b"123456789") == 0x4B
+
+    @EXAMPLES
+    @given(st.binary(max_size=64), st.integers(0, 70))
+    def run(data, crc_index):
+        assert core.crc8_sae_j1850(data) == e2e.crc8_sae_j1850(data)
+        assert core.frame_crc(data, crc_index) == e2e.frame_crc(data, crc_index)
+
+    run()
+
+
+@NUMERIC
+def test_alive_counter_equals_the_pythons(cores, numeric):
+    assert [cores[numeric].next_counter(c) for c in range(16)] == [e2e.next_counter(c) for c in range(16)]
+
+
+# -- isolation: exactly ---------------------------------------------------------------------
+
+@NUMERIC
+def test_isolation_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    masks32 = st.integers(0, 2**32 - 1)
+
+    @EXAMPLES
+    @given(masks32, st.lists(masks32, max_size=32), masks32)
+    def run(alarmed, masks, all_faults):
+        assert core.candidates(alarmed, masks, all_faults) == candidates(alarmed, masks, all_faults)
+
+    run()
+
+
+# -- CUSUM ----------------------------------------------------------------------------------
+
+@NUMERIC
+def test_cusum_step_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+
+    def check(a, T, r, nu):
+        a.see(core.cusum_step(T, r, nu), cusum_step(T, r, nu), scale=T + abs(r) + nu)
+
+    _run(check, "cusum_step", numeric, reals(numeric, 0, 1e4), reals(numeric, -1e4, 1e4),
+         reals(numeric, 0, 1e3))
+
+
+# -- truck_model ----------------------------------------------------------------------------
+
+@NUMERIC
+def test_interp_equals_the_pythons_in_the_calibrations_table(cores, numeric):
+    core = cores[numeric]
+    rd = (lambda x: x) if numeric == "double" else f32
+    xs, ys = [rd(x) for x in MODEL["soc_table"]], [rd(y) for y in MODEL["U_oc_table"]]
+
+    def check(a, x):
+        a.see(core.interp(x, xs, ys), truck_model.interp(x, xs, ys), scale=max(map(abs, ys)))
+
+    _run(check, "interp", numeric, reals(numeric, -0.5, 1.5))
+
+
+@NUMERIC
+def test_interp_equals_the_pythons_in_any_increasing_table(cores, numeric):
+    core = cores[numeric]
+
+    def check(a, x, steps, ys):
+        xs = [steps[0]]
+        for s in steps[1:]:
+            xs.append(xs[-1] + s)
+        if numeric == "float":
+            xs = [f32(v) for v in xs]
+        ys = ys[:len(xs)] + [0.0] * (len(xs) - len(ys))
+        assume(len(set(xs)) == len(xs))      # the sums may meet in float32
+        a.see(core.interp(x, xs, ys), truck_model.interp(x, xs, ys), scale=max(map(abs, ys)))
+
+    _run(check, "interp", numeric, reals(numeric, -100, 100),
+         st.lists(reals(numeric, 0.5, 20), min_size=1, max_size=16),
+         st.lists(reals(numeric, -1e3, 1e3), min_size=1, max_size=16))
+
+
+@NUMERIC
+def test_battery_current_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+
+    def check(a, P, E_oc, R, U_min, I_max):
+        a.see(core.battery_current(P, E_oc, R, U_min, I_max),
+              truck_model.battery_current(P, E_oc, R, U_min, I_max))
+
+    # P = I U: +-300 A at up to 800 V; R: a pack of 1..128 cells of 1..8 mohm. The example:
+    # P next to E_oc^2 / 4R, the double root, where sqrt(disc) takes float's error of disc
+    # as its square root
+    _run(check, "battery_current", numeric, reals(numeric, -2.4e5, 2.4e5), reals(numeric, 0, 800),
+         reals(numeric, 2**-10, 1), reals(numeric, 2**-4, 1), reals(numeric, 1, 600),
+         examples=[(97737.2421875, 380.8563232421875, 0.3710241913795471, 0.0625, 600.0)])
+
+
+@NUMERIC
+def test_battery_current_bound_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    d = reals(numeric, 0, 0.5)
+
+    def check(a, I_em, w_em, I_b, E_oc, R, k_a, R_pack, d_R, d_ka, d_Ri, U_min):
+        a.see(core.battery_current_bound(I_em, w_em, I_b, E_oc, R, k_a, R_pack, d_R, d_ka, d_Ri, U_min),
+              truck_model.battery_current_bound(I_em, w_em, I_b, E_oc, R, k_a, R_pack, d_R, d_ka, d_Ri,
+                                                U_min))
+
+    # the example: U = E_oc - 2 R_pack I_b just above U_min, float's error of E_oc over U
+    _run(check, "battery_current_bound", numeric, reals(numeric, -300, 300), reals(numeric, -300, 300),
+         reals(numeric, -300, 300), reals(numeric, 0, 800), reals(numeric, 2**-7, 1),
+         reals(numeric, 0.25, 4), reals(numeric, 2**-10, 1), d, d, d, reals(numeric, 2**-4, 1),
+         examples=[(-102.81747436523438, 13.5960111618042, 263.76416015625, 520.7271118164062,
+                    0.38316136598587036, 2.0597407817840576, 0.986954391002655, 0.364931583404541,
+                    0.4662396013736725, 0.11081460863351822, 0.07319753617048264)])
+
+
+@NUMERIC
+def test_em_torque_bound_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    d = reals(numeric, 0, 0.5)
+
+    def check(a, T, w_em, k_i, k_a, R, d_R, d_ki, d_ka):
+        a.see(core.em_torque_bound(T, w_em, k_i, k_a, R, d_R, d_ki, d_ka),
+              truck_model.em_torque_bound(T, w_em, k_i, k_a, R, d_R, d_ki, d_ka))
+
+    _run(check, "em_torque_bound", numeric, reals(numeric, -1600, 1600), reals(numeric, -300, 300),
+         reals(numeric, 0.25, 4), reals(numeric, 0.25, 4), reals(numeric, 2**-7, 1), d, d, d)
+
+
+@NUMERIC
+def test_power_balance_bound_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    d = reals(numeric, 0, 0.5)
+
+    def check(a, I_b, U_b, k_i, R_pack, d_ki, d_Ri):
+        a.see(core.power_balance_bound(I_b, U_b, k_i, R_pack, d_ki, d_Ri),
+              truck_model.power_balance_bound(I_b, U_b, k_i, R_pack, d_ki, d_Ri))
+
+    _run(check, "power_balance_bound", numeric, reals(numeric, -300, 300), reals(numeric, 0, 800),
+         reals(numeric, 0.25, 4), reals(numeric, 2**-10, 1), d, d)
+
+
+# -- driveline, over the calibration's Driveline -------------------------------------------
+
+PY_DL = Driveline(MODEL)
+GEARS = st.integers(1, len(MODEL["ratios"]))
+
+
+@NUMERIC
+def test_driveline_a_equals_the_pythons(cores, numeric):
+    dl = cores[numeric].driveline()
+
+    def check(a, gear, m):
+        a.see(dl.a(gear, m), PY_DL.a(gear, m))
+
+    _run(check, "a", numeric, GEARS, reals(numeric, 2e4, 6e4))
+
+
+@NUMERIC
+def test_driveline_T_ice_and_fuel_rate_equal_the_pythons(cores, numeric):
+    dl = cores[numeric].driveline()
+    fuel, w_ice = reals(numeric, 0, 130000), reals(numeric, -300, 300)
+
+    def check_T(a, ice_controller, w):
+        friction = (PY_DL._fa + PY_DL._fb * w * w + PY_DL.p_me0g) * PY_DL.V_d
+        a.see(dl.T_ice(ice_controller, w), PY_DL.T_ice(ice_controller, w),
+              scale=(ice_controller * PY_DL.eta_term + friction) / (4.0 * math.pi))
+
+    def check_fuel(a, ice_controller, w):
+        a.see(dl.fuel_rate(ice_controller, w), PY_DL.fuel_rate(ice_controller, w))
+
+    _run(check_T, "T_ice", numeric, fuel, w_ice)
+    _run(check_fuel, "fuel_rate", numeric, fuel, w_ice)
+
+
+@NUMERIC
+def test_driveline_b_equals_the_pythons(cores, numeric):
+    dl = cores[numeric].driveline()
+    speed = reals(numeric, -300, 300)
+
+    def check(a, gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control):
+        # the size of its terms: road and brake through the final gear, torques through u_gb
+        w_w, u = w_gb / PY_DL.u_f, PY_DL.ratios[gear - 1]
+        road = PY_DL._drag * w_w * w_w + m * PY_DL._roll + T_brake_control
+        torques = PY_DL.T_loss0 + PY_DL.c_loss * abs(w_ice) + abs(T_ice) + abs(T_em)
+        a.see(dl.b(gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
+              PY_DL.b(gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
+              scale=road / (PY_DL.u_em * PY_DL.u_f) + u * torques / (PY_DL.eta * PY_DL.u_em))
+
+    _run(check, "b", numeric, GEARS, reals(numeric, 2e4, 6e4), speed, speed,
+         reals(numeric, -1000, 3000), reals(numeric, -1600, 1600), reals(numeric, 0, 130000))
+
+
+@NUMERIC
+def test_driveline_road_bound_equals_the_pythons(cores, numeric):
+    dl = cores[numeric].driveline()
+    d = reals(numeric, 0, 0.5)
+
+    def check(a, m, d_m, d_Cr, grade):
+        # the size of its terms: the force before the model's m g C_r is taken off
+        force = m * PY_DL.g * (1.0 + d_m) * (PY_DL.C_r * (1.0 + d_Cr) + grade)
+        a.see(dl.road_bound(m, d_m, d_Cr, grade), PY_DL.road_bound(m, d_m, d_Cr, grade),
+              scale=force * PY_DL.r_w / (PY_DL.u_em * PY_DL.u_f))
+
+    _run(check, "road_bound", numeric, reals(numeric, 2e4, 6e4), d, d, d)
+
+
+@NUMERIC
+def test_residual_filter_equals_the_pythons_tick_by_tick(cores, numeric):
+    core = cores[numeric]
+    rd = float if numeric == "double" else f32
+    tick = st.tuples(reals(numeric, -1e5, 1e5), reals(numeric, -300, 300))
+
+    def check(a, alpha, dt, input_tau, a_, w_init, b0, ticks):
+        py = ResidualFilter(alpha, dt, input_tau)
+        # the C filter with the Python's constants (rounded by a float build)
+        c = core.residual_filter(py.alpha, py.e, py.g)
+        py.alpha, py.e, py.g = rd(py.alpha), rd(py.e), rd(py.g)
+        # the state's range (ecu_diag.driveline): alpha a |w| + |b| over the ticks
+        scale = max(py.alpha * a_ * abs(w) + abs(b) for b, w in [(b0, w_init), *ticks])
+        st_py, st_c = py.init(a_, w_init, b0), c.init(a_, w_init, b0)
+        for x_c, x_py in zip(st_c, st_py):
+            a.see(x_c, x_py, ", init", scale)
+        for k, (b, w) in enumerate(ticks):
+            a.see(c.step(st_c, a_, b, w), py.step(st_py, a_, b, w), f", r at tick {k}", scale)
+            for x_c, x_py in zip(st_c, st_py):
+                a.see(x_c, x_py, f", state at tick {k}", scale)
+
+    _run(check, "residual_filter", numeric, reals(numeric, 2**-6, 1), reals(numeric, 2**-10, 2**-3),
+         st.one_of(st.just(0.0), reals(numeric, 2**-4, 16)), reals(numeric, 0, 3000),
+         reals(numeric, -300, 300), reals(numeric, -1e5, 1e5), st.lists(tick, max_size=50))
+
+
+def test_residual_filter_of_the_calibration_is_the_pythons(cores):
+    for n in (2, 3):
+        sc = CAL[f"system{n}"]
+        py = ResidualFilter(sc["alpha"], CAL["com"]["tick_period"], sc["input_tau_s"])
+        rf = getattr(cores["double"].calibration, f"system{n}").dynamic.rf
+        assert (rf.alpha, rf.e, rf.g) == (py.alpha, py.e, py.g)
+
+
+@NUMERIC
+def test_validity_equals_the_pythons_exactly(cores, numeric):
+    core = cores[numeric]
+
+    @EXAMPLES
+    @given(st.integers(0, 400), st.integers(0, 1000),
+           st.lists(st.tuples(st.booleans(), st.integers(1, 1500)), max_size=8))
+    def run(delay, holdoff, runs):
+        py = Validity(1.0, float(delay), float(holdoff))
+        assert (py.delay, py.holdoff) == (delay, holdoff)
+        c = core.validity(delay, holdoff)
+        n_py = n_c = 0
+        for engaged, ticks in runs:
+            for _ in range(ticks):
+                out_c, out_py = c.step(n_c, engaged), py.step(n_py, engaged)
+                assert out_c == out_py
+                n_c, n_py = out_c[0], out_py[0]
+
+    run()
+
+
+@NUMERIC
+def test_validity_counter_saturates_without_overflow(cores, numeric):
+    c = cores[numeric].validity(3, 5)
+    assert c.step(2**31 - 1, True) == (9, True, False, True)
+    assert c.step(9, False) == (0, False, False, False)
