@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench docs clean core core-check core-selftest
+.PHONY: demo test bench docs clean core core-check core-selftest firmware
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -58,7 +58,47 @@ core-check:
 	$(call need,cppcheck,cppcheck)
 	cppcheck --std=c99 --enable=warning,style,performance,portability --error-exitcode=1 \
 	    --inline-suppr --quiet $(CORE_INC) \
-	    $(CORE)/src $(CORE)/generated/calibration.c $(CORE)/tests/test_core.c
+	    $(CORE)/src $(CORE)/generated/calibration.c $(CORE)/tests/test_core.c \
+	    $(CORE)/tests/core_trace.c $(CORE)/firmware/startup.c
+
+# the core on a Cortex-M4F (docs/core.md): bare-metal images for the MPS2-AN386 board under
+# QEMU, start-up code and linker script in $(FW), and the host float build of the trace they
+# are compared with; FW_OUT elsewhere builds a copy there
+FW         := $(CORE)/firmware
+FW_OUT     ?= out/firmware
+FW_CC      ?= arm-none-eabi-gcc
+FW_SIZE    := $(patsubst %gcc,%size,$(FW_CC))
+FW_CFLAGS  := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -std=c99 -Wall -Wextra \
+              -Wconversion -Werror -O2 -ffunction-sections -fdata-sections -DCORE_FLOAT32
+FW_LDFLAGS := -T $(FW)/mps2_an386.ld -nostartfiles --specs=nano.specs --specs=rdimon.specs \
+              -Wl,--gc-sections
+FW_DEPS    := $(CORE_DEPS) $(FW)/startup.c $(FW)/mps2_an386.ld
+FW_IMAGES  := $(FW_OUT)/core_selftest.elf $(FW_OUT)/core_trace.elf
+TRACE_SRC  := $(CORE)/tests/core_trace.c
+TRACE_DEPS := $(TRACE_SRC) $(CORE)/tests/frame_file.h
+# the cross compiler, and newlib's semihosting library for it
+need_fw = $(call need,$(FW_CC),gcc-arm-none-eabi); \
+    [ -e "$$($(FW_CC) $(FW_CFLAGS) -print-file-name=librdimon_nano.a)" ] \
+    || { echo "newlib for $(FW_CC) not found: apt-get install libnewlib-arm-none-eabi"; exit 1; }
+
+# the Cortex-M4F images (out/firmware/*.elf) and the host trace; prints the images' sizes
+firmware: $(FW_IMAGES) $(FW_OUT)/core_trace_host
+	$(FW_SIZE) $(FW_IMAGES)
+
+$(FW_OUT)/core_selftest.elf: $(FW_DEPS) $(CORE)/tests/test_core.c
+	$(need_fw)
+	@mkdir -p $(@D)
+	$(FW_CC) $(FW_CFLAGS) $(CORE_INC) $(FW_LDFLAGS) -o $@ $(FW)/startup.c $(CORE)/tests/test_core.c $(CORE_SRC) -lm
+
+$(FW_OUT)/core_trace.elf: $(FW_DEPS) $(TRACE_DEPS)
+	$(need_fw)
+	@mkdir -p $(@D)
+	$(FW_CC) $(FW_CFLAGS) $(CORE_INC) $(FW_LDFLAGS) -o $@ $(FW)/startup.c $(TRACE_SRC) $(CORE_SRC) -lm
+
+$(FW_OUT)/core_trace_host: $(CORE_DEPS) $(TRACE_DEPS)
+	$(call need,$(CORE_CC),gcc)
+	@mkdir -p $(@D)
+	$(CORE_CC) $(CORE_CFLAGS) -DCORE_FLOAT32 $(CORE_INC) -o $@ $(TRACE_SRC) $(CORE_SRC) -lm
 
 # each benchmark prints its figures and writes them to out/bench/*.json for make docs
 bench: $(STAMP)

@@ -1,0 +1,460 @@
+/* The core's trace over recorded CAN frames, the same program on the host and on a target:
+ * core_trace FRAMES reads a file of frame_file.h's format (written by
+ * ecu_diag/core/frames.py) and prints one line per frame.
+ *
+ * Each frame is checked as truckbus.codec.Checker checks it, up to its CRC: a plant
+ * message's identifier (extended, not remote), its DLC, then its CRC by e2e_frame_crc over
+ * every byte but the CRC's own (which byte that is comes from the codec: the one its pack
+ * sets for the crc signal). An accepted frame is unpacked and decoded by the generated
+ * codec (generated/truck.c); its line holds its alive counter and every other signal in
+ * the DBC's order, each the codec's decoded value as a real_t. PLANT_DRIVER, the last
+ * frame of a plant tick, also runs the ported equations over the latest decoded values
+ * (a trace of the arithmetic, not a diagnosis system):
+ *
+ *   i NAME counter v1 v2 ...
+ *   i PLANT_DRIVER counter v1 ... v5 : a T_ice fuel_rate b r E_oc I_b dI dP dT road T
+ *                                    ; n valid start update candidates
+ *   i unknown_id ID            i NAME bad_dlc            i NAME bad_crc
+ *
+ * i counts the file's frames from 0, ID is 8 hex digits, the integers after ';' are
+ * decimal, every real is written exactly as a hexadecimal float in the form of C99's %a
+ * (written here, since newlib-nano's printf has no %a). The equations of a DRIVER line,
+ * with m the calibration's m0, d_* the relative uncertainties of [model.bounds] and the
+ * latest decoded signals:
+ *   n, valid, start, update = driveline_validity_step of system 2's validity over n,
+ *       engaged when the clutch is closed in a gear;
+ *   a = driveline_a(gear, m), T_ice = driveline_T_ice(ice_controller, w_ice),
+ *   fuel_rate = driveline_fuel_rate(ice_controller, w_ice),
+ *   b = driveline_b(gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
+ *   r = driveline_residual_filter_step of system 2's filter over (a, b, w_gb), its state
+ *       set by driveline_residual_filter_init at the first DRIVER frame and at start;
+ *   E_oc = n_cells truck_model_interp(SoC_est, soc_table, U_oc_table),
+ *   I_b = truck_model_battery_current(U_em I_em, E_oc, R_pack, U_batt_min, I_batt_max),
+ *   dI = truck_model_battery_current_bound(I_em, w_em, I_b, E_oc, R_em, k_a, R_pack, d_R,
+ *       d_ka, d_Ri, U_batt_min),
+ *   dP = truck_model_power_balance_bound(I_b, U_batt_a, k_i, R_pack, d_ki, d_Ri),
+ *   dT = truck_model_em_torque_bound(T_em, w_em, k_i, k_a, R_em, d_R, d_ki, d_ka),
+ *   road = driveline_road_bound(m, d_m, d_Cr, grade),
+ *   T = cusum_step(T, I_batt - I_b, nu) with system 1's first test's nu of the gear,
+ *   candidates = isolation_candidates(T > J: test 0 alarmed) over system 1's masks.
+ * The self-test (test_core.c) runs the rest of the core: e2e_crc8_sae_j1850 and
+ * e2e_next_counter.
+ *
+ * Exit status 0; 1 when the file cannot be read or is not of the format; 2 on a wrong
+ * command line. The buffers are static and the loop stops after FRAME_FILE_MAX_RECORDS. */
+#include <stdio.h>
+#include <string.h>
+
+#include "calibration.h"
+#include "cusum.h"
+#include "driveline.h"
+#include "e2e.h"
+#include "frame_file.h"
+#include "isolation.h"
+#include "truck.h"
+#include "truck_model.h"
+
+#define BLOCK_RECORDS 256
+#define MAX_VALUES 8
+#define LINE_CHARS 1024    /* a DRIVER line of 17 doubles is under 500 */
+
+/* the latest decoded value of every plant signal the equations read */
+typedef struct {
+    real_t w_ice, w_em, clutch, w_gb, T_em, U_batt_a, I_batt, I_em, U_em, T_brake_control, gear,
+        ice_controller, SoC_est;
+} latest_t;
+
+/* a plant message: its codec's unpack and decode into values[] (the DBC's order, without
+ * crc and alive_counter); returns the number of values, or -1 if unpack refuses */
+typedef int (*decode_t)(const uint8_t *data, size_t dlc, uint8_t *counter, real_t *values,
+                        latest_t *latest);
+
+typedef struct {
+    uint32_t frame_id;
+    size_t length;
+    const char *name;
+    decode_t decode;
+    size_t crc_index;
+} message_t;
+
+static int speed_a(const uint8_t *data, size_t dlc, uint8_t *counter, real_t *v, latest_t *l)
+{
+    struct truck_plant_speed_a_t m;
+    if (truck_plant_speed_a_unpack(&m, data, dlc) != 0) {
+        return -1;
+    }
+    *counter = m.alive_counter;
+    v[0] = (real_t)truck_plant_speed_a_tick_decode(m.tick);
+    v[1] = l->w_ice = (real_t)truck_plant_speed_a_w_ice_decode(m.w_ice);
+    v[2] = l->w_em = (real_t)truck_plant_speed_a_w_em_decode(m.w_em);
+    return 3;
+}
+
+static int speed_b(const uint8_t *data, size_t dlc, uint8_t *counter, real_t *v, latest_t *l)
+{
+    struct truck_plant_speed_b_t m;
+    if (truck_plant_speed_b_unpack(&m, data, dlc) != 0) {
+        return -1;
+    }
+    *counter = m.alive_counter;
+    v[0] = l->clutch = (real_t)truck_plant_speed_b_clutch_decode(m.clutch);
+    v[1] = l->w_gb = (real_t)truck_plant_speed_b_w_gb_decode(m.w_gb);
+    v[2] = (real_t)truck_plant_speed_b_w_w_decode(m.w_w);
+    v[3] = l->T_em = (real_t)truck_plant_speed_b_t_em_decode(m.t_em);
+    return 4;
+}
+
+static int battery(const uint8_t *data, size_t dlc, uint8_t *counter, real_t *v, latest_t *l)
+{
+    struct truck_plant_battery_t m;
+    if (truck_plant_battery_unpack(&m, data, dlc) != 0) {
+        return -1;
+    }
+    *counter = m.alive_counter;
+    v[0] = l->U_batt_a = (real_t)truck_plant_battery_u_batt_a_decode(m.u_batt_a);
+    v[1] = (real_t)truck_plant_battery_u_batt_b_decode(m.u_batt_b);
+    v[2] = l->I_batt = (real_t)truck_plant_battery_i_batt_decode(m.i_batt);
+    return 3;
+}
+
+static int em(const uint8_t *data, size_t dlc, uint8_t *counter, real_t *v, latest_t *l)
+{
+    struct truck_plant_em_t m;
+    if (truck_plant_em_unpack(&m, data, dlc) != 0) {
+        return -1;
+    }
+    *counter = m.alive_counter;
+    v[0] = l->I_em = (real_t)truck_plant_em_i_em_decode(m.i_em);
+    v[1] = l->U_em = (real_t)truck_plant_em_u_em_decode(m.u_em);
+    v[2] = (real_t)truck_plant_em_u_em_control_decode(m.u_em_control);
+    return 3;
+}
+
+static int torque_req(const uint8_t *data, size_t dlc, uint8_t *counter, real_t *v, latest_t *l)
+{
+    struct truck_plant_torque_req_t m;
+    if (truck_plant_torque_req_unpack(&m, data, dlc) != 0) {
+        return -1;
+    }
+    *counter = m.alive_counter;
+    v[0] = (real_t)truck_plant_torque_req_t_ice_req_decode(m.t_ice_req);
+    v[1] = (real_t)truck_plant_torque_req_t_em_req_decode(m.t_em_req);
+    v[2] = l->T_brake_control =
+        (real_t)truck_plant_torque_req_t_brake_control_decode(m.t_brake_control);
+    return 3;
+}
+
+static int driver(const uint8_t *data, size_t dlc, uint8_t *counter, real_t *v, latest_t *l)
+{
+    struct truck_plant_driver_t m;
+    if (truck_plant_driver_unpack(&m, data, dlc) != 0) {
+        return -1;
+    }
+    *counter = m.alive_counter;
+    v[0] = l->gear = (real_t)truck_plant_driver_gear_decode(m.gear);
+    v[1] = l->ice_controller = (real_t)truck_plant_driver_ice_controller_decode(m.ice_controller);
+    v[2] = l->SoC_est = (real_t)truck_plant_driver_so_c_est_decode(m.so_c_est);
+    v[3] = (real_t)truck_plant_driver_acc_decode(m.acc);
+    v[4] = (real_t)truck_plant_driver_brake_decode(m.brake);
+    return 5;
+}
+
+/* the byte of a message's crc signal: the one its pack sets when only crc is 0xFF */
+#define CRC_INDEX(msg, LEN)                                         \
+    static size_t crc_index_##msg(void)                             \
+    {                                                               \
+        struct truck_plant_##msg##_t m;                             \
+        uint8_t d[LEN];                                             \
+        (void)truck_plant_##msg##_init(&m);                         \
+        m.crc = 0xFFu;                                              \
+        (void)truck_plant_##msg##_pack(d, &m, sizeof d);            \
+        const uint8_t *at = memchr(d, 0xFF, sizeof d);              \
+        return at == NULL ? sizeof d : (size_t)(at - d);            \
+    }
+CRC_INDEX(speed_a, TRUCK_PLANT_SPEED_A_LENGTH)
+CRC_INDEX(speed_b, TRUCK_PLANT_SPEED_B_LENGTH)
+CRC_INDEX(battery, TRUCK_PLANT_BATTERY_LENGTH)
+CRC_INDEX(em, TRUCK_PLANT_EM_LENGTH)
+CRC_INDEX(torque_req, TRUCK_PLANT_TORQUE_REQ_LENGTH)
+CRC_INDEX(driver, TRUCK_PLANT_DRIVER_LENGTH)
+
+#define N_MESSAGES 6
+#define DRIVER 5
+
+#define MESSAGE(NAME, decode) \
+    {TRUCK_##NAME##_FRAME_ID, TRUCK_##NAME##_LENGTH, TRUCK_##NAME##_NAME, decode, 0u}
+
+static message_t messages[N_MESSAGES] = {
+    MESSAGE(PLANT_SPEED_A, speed_a),
+    MESSAGE(PLANT_SPEED_B, speed_b),
+    MESSAGE(PLANT_BATTERY, battery),
+    MESSAGE(PLANT_EM, em),
+    MESSAGE(PLANT_TORQUE_REQ, torque_req),
+    MESSAGE(PLANT_DRIVER, driver),
+};
+
+static void find_crc_indices(void)
+{
+    messages[0].crc_index = crc_index_speed_a();
+    messages[1].crc_index = crc_index_speed_b();
+    messages[2].crc_index = crc_index_battery();
+    messages[3].crc_index = crc_index_em();
+    messages[4].crc_index = crc_index_torque_req();
+    messages[5].crc_index = crc_index_driver();
+}
+
+/* -- the line ------------------------------------------------------------------------ */
+
+static char *put(char *p, const char *s)
+{
+    while (*s != '\0') {
+        *p++ = *s++;
+    }
+    return p;
+}
+
+static char *put_decimal(char *p, unsigned long n)
+{
+    char digits[24];
+    int k = 0;
+    do {
+        digits[k++] = (char)('0' + (int)(n % 10u));
+        n /= 10u;
+    } while (n != 0u && k < (int)sizeof digits);
+    while (k > 0) {
+        *p++ = digits[--k];
+    }
+    return p;
+}
+
+/* x as C99's %a writes a double (glibc's digits: no trailing zeros, subnormals as
+ * 0x0.xp-1022), so the line is exact and float.fromhex reads it */
+static char *put_hex(char *p, double x)
+{
+    static const char hex[] = "0123456789abcdef";
+    const uint64_t frac_mask = (UINT64_C(1) << 52) - 1u;
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof bits);
+    *p++ = ' ';
+    if ((bits >> 63) != 0u) {
+        *p++ = '-';
+    }
+    const uint32_t e = (uint32_t)(bits >> 52) & 0x7FFu;
+    uint64_t f = bits & frac_mask;
+    if (e == 0x7FFu) {
+        return put(p, f != 0u ? "nan" : "inf");
+    }
+    /* a subnormal is 0x0.f times 2^-1022, zero 0x0p+0 */
+    const long exponent = e != 0u ? (long)e - 1023L : (f != 0u ? -1022L : 0L);
+    p = put(p, e == 0u ? "0x0" : "0x1");
+    if (f != 0u) {
+        *p++ = '.';
+        for (int k = 0; k < 13 && f != 0u; k++) {
+            *p++ = hex[(f >> 48) & 0xFu];
+            f = (f << 4) & frac_mask;
+        }
+    }
+    *p++ = 'p';
+    *p++ = exponent < 0 ? '-' : '+';
+    return put_decimal(p, (unsigned long)(exponent < 0 ? -exponent : exponent));
+}
+
+static char *put_real(char *p, real_t x)
+{
+    return put_hex(p, (double)x);
+}
+
+/* -- the equations of a DRIVER frame --------------------------------------------------- */
+
+typedef struct {
+    bool started;
+    real_t x[2];
+    real_t T;
+    int32_t engaged;
+} trace_state_t;
+
+static char *equations(char *p, const latest_t *l, trace_state_t *st)
+{
+    const core_calibration_t *c = &CORE_CALIBRATION;
+    const core_driveline_t *dl = &c->derived.driveline;
+    const core_model_t *md = &c->model;
+    const core_model_bounds_t *d = &md->bounds;
+    const core_system_t *s1 = &c->system1.common;
+    const core_dynamic_t *dyn = &c->system2.dynamic;
+    const real_t R_pack = c->derived.R_pack;
+    const int32_t gear = (int32_t)l->gear;
+    const driveline_validity_t v = driveline_validity_step(&dyn->validity, st->engaged,
+                                                           l->clutch >= REAL_C(0.5) && gear >= 1);
+    st->engaged = v.engaged;
+    const real_t a = driveline_a(dl, gear, dl->m0);
+    const real_t T_ice = driveline_T_ice(dl, l->ice_controller, l->w_ice);
+    const real_t fuel = driveline_fuel_rate(dl, l->ice_controller, l->w_ice);
+    const real_t b = driveline_b(dl, gear, dl->m0, l->w_gb, l->w_ice, T_ice, l->T_em,
+                                 l->T_brake_control);
+    if (!st->started || v.start) {
+        driveline_residual_filter_init(&dyn->rf, st->x, a, l->w_gb, b);
+        st->started = true;
+    }
+    const real_t r = driveline_residual_filter_step(&dyn->rf, st->x, a, b, l->w_gb);
+    const real_t E_oc = (real_t)md->n_cells
+                        * truck_model_interp(l->SoC_est, md->soc_table, md->U_oc_table,
+                                             md->n_soc_table);
+    const real_t I_b = truck_model_battery_current(l->U_em * l->I_em, E_oc, R_pack,
+                                                   md->U_batt_min, md->I_batt_max);
+    const real_t dI = truck_model_battery_current_bound(l->I_em, l->w_em, I_b, E_oc, md->R_em,
+                                                        md->k_a, R_pack, d->R_em, d->k_a,
+                                                        d->R_i, md->U_batt_min);
+    const real_t dP = truck_model_power_balance_bound(I_b, l->U_batt_a, md->k_i, R_pack, d->k_i,
+                                                      d->R_i);
+    const real_t dT = truck_model_em_torque_bound(l->T_em, l->w_em, md->k_i, md->k_a, md->R_em,
+                                                  d->R_em, d->k_i, d->k_a);
+    const real_t road = driveline_road_bound(dl, dl->m0, d->m, d->C_r, d->grade);
+    const int32_t g = gear >= 0 && gear < CORE_GEAR_TABLE_LEN ? gear : 0;
+    st->T = cusum_step(st->T, l->I_batt - I_b, s1->tests[0].nu[g]);
+    const uint32_t alarmed = st->T > s1->tests[0].J ? 1u : 0u;
+    const uint32_t candidates = isolation_candidates(alarmed, s1->masks, s1->n_tests,
+                                                     s1->all_faults);
+    const real_t reals[] = {a, T_ice, fuel, b, r, E_oc, I_b, dI, dP, dT, road, st->T};
+    const unsigned long integers[] = {(unsigned long)v.engaged, v.valid ? 1ul : 0ul,
+                                      v.start ? 1ul : 0ul, v.update ? 1ul : 0ul,
+                                      (unsigned long)candidates};
+    p = put(p, " :");
+    for (size_t k = 0u; k < sizeof reals / sizeof reals[0]; k++) {
+        p = put_real(p, reals[k]);
+    }
+    p = put(p, " ;");
+    for (size_t k = 0u; k < sizeof integers / sizeof integers[0]; k++) {
+        *p++ = ' ';
+        p = put_decimal(p, integers[k]);
+    }
+    return p;
+}
+
+/* -- one frame ------------------------------------------------------------------------ */
+
+static uint32_t le32(const uint8_t *b)
+{
+    return (uint32_t)b[0] | ((uint32_t)b[1] << 8) | ((uint32_t)b[2] << 16)
+           | ((uint32_t)b[3] << 24);
+}
+
+static char *trace_frame(char *p, const uint8_t *record, latest_t *latest, trace_state_t *st)
+{
+    const uint32_t id = le32(record);
+    const size_t dlc = record[4] <= FRAME_RECORD_DATA ? record[4] : FRAME_RECORD_DATA + 1u;
+    const uint8_t flags = record[5];
+    const uint8_t *data = record + FRAME_RECORD_SIZE - FRAME_RECORD_DATA;
+    int k = -1;
+    if ((flags & FRAME_FLAG_EXTENDED) != 0u && (flags & FRAME_FLAG_REMOTE) == 0u) {
+        for (int j = 0; j < N_MESSAGES; j++) {
+            if (messages[j].frame_id == id) {
+                k = j;
+            }
+        }
+    }
+    if (k < 0) {
+        static const char hex[] = "0123456789abcdef";
+        p = put(p, " unknown_id ");
+        for (int shift = 28; shift >= 0; shift -= 4) {
+            *p++ = hex[(id >> (uint32_t)shift) & 0xFu];
+        }
+        return p;
+    }
+    const message_t *m = &messages[k];
+    *p++ = ' ';
+    p = put(p, m->name);
+    if (dlc != m->length) {
+        return put(p, " bad_dlc");
+    }
+    const size_t at = m->crc_index;
+    if (at >= dlc || data[at] != e2e_frame_crc(data, dlc, at)) {
+        return put(p, " bad_crc");
+    }
+    uint8_t counter = 0u;
+    real_t values[MAX_VALUES];
+    const int n = m->decode(data, dlc, &counter, values, latest);
+    if (n < 0) {
+        return put(p, " bad_dlc");
+    }
+    *p++ = ' ';
+    p = put_decimal(p, counter);
+    for (int j = 0; j < n; j++) {
+        p = put_real(p, values[j]);
+    }
+    if (k == DRIVER) {
+        p = equations(p, latest, st);
+    }
+    return p;
+}
+
+/* -- the program ---------------------------------------------------------------------- */
+
+static char out_buffer[4096];
+static char in_buffer[4096];
+static uint8_t block[BLOCK_RECORDS * FRAME_RECORD_SIZE];
+static char line[LINE_CHARS];
+static latest_t latest;
+static trace_state_t state;
+
+static int fail(const char *path, const char *what)
+{
+    fflush(stdout);
+    fputs("core_trace: ", stderr);
+    fputs(path, stderr);
+    fputs(": ", stderr);
+    fputs(what, stderr);
+    fputs("\n", stderr);
+    return 1;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc != 2) {
+        fputs("usage: core_trace FRAMES (a file of ecu_diag/core/frames.py)\n", stderr);
+        return 2;
+    }
+    const char *path = argv[1];
+    setvbuf(stdout, out_buffer, _IOFBF, sizeof out_buffer);
+    FILE *f = fopen(path, "rb");
+    if (f == NULL) {
+        return fail(path, "cannot open");
+    }
+    setvbuf(f, in_buffer, _IOFBF, sizeof in_buffer);
+    char magic[FRAME_FILE_MAGIC_SIZE];
+    if (fread(magic, 1u, sizeof magic, f) != sizeof magic
+        || memcmp(magic, FRAME_FILE_MAGIC, sizeof magic) != 0) {
+        fclose(f);
+        return fail(path, "not a frame file (its first bytes are not FRAME_FILE_MAGIC)");
+    }
+    find_crc_indices();
+    long index = 0;
+    int status = 0;
+    while (index < FRAME_FILE_MAX_RECORDS) {
+        const size_t n = fread(block, 1u, sizeof block, f);
+        for (size_t r = 0u; r + FRAME_RECORD_SIZE <= n && index < FRAME_FILE_MAX_RECORDS;
+             r += FRAME_RECORD_SIZE) {
+            char *p = put_decimal(line, (unsigned long)index++);
+            p = trace_frame(p, block + r, &latest, &state);
+            *p++ = '\n';
+            *p = '\0';
+            fputs(line, stdout);
+        }
+        if (n % FRAME_RECORD_SIZE != 0u) {
+            status = fail(path, "ends inside a record");
+        }
+        if (n < sizeof block || status != 0) {
+            break;
+        }
+    }
+    if (status == 0 && index >= FRAME_FILE_MAX_RECORDS && fgetc(f) != EOF) {
+        status = fail(path, "more frames than FRAME_FILE_MAX_RECORDS");
+    }
+    if (status == 0 && ferror(f)) {
+        status = fail(path, "read error");
+    }
+    fclose(f);
+    if (fflush(stdout) != 0) {
+        status = 1;
+    }
+    return status;
+}
