@@ -5,7 +5,8 @@
 ``CORE_CALIBRATION`` as a ctypes structure of the generated layout. Its methods take and
 return what the Python functions of the same name do (``crc8_sae_j1850(bytes)``,
 ``candidates(alarmed, masks, all_faults)``, ``Driveline``, ``ResidualFilter`` and
-``Validity`` objects), so a test holds the two side by side.
+``Validity`` objects; ``com(timeout_ticks)`` an ``ecu_diag.com.Com`` over src/com.c),
+so a test holds the two side by side.
 """
 
 from __future__ import annotations
@@ -14,8 +15,11 @@ import ctypes
 from pathlib import Path
 
 from ecu_diag.calibration import load_calibration
+from ecu_diag.com import Tick
 from ecu_diag.core.calibration_c import build
 from ecu_diag.core.cstruct import ctypes_type
+from ecu_diag.core.generate import com_layout
+from truckbus.codec import REFUSALS
 from truckbus.dbc import load_database
 
 LIBRARIES = Path(__file__).resolve().parents[2] / "out" / "core"
@@ -46,11 +50,17 @@ class Core:
         self.lib = lib = ctypes.CDLL(str(path))
         real = self.real = REALS[numeric]
         u8, u32, i32, size = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_int32, ctypes.c_size_t
-        layout, _ = build(load_calibration(), load_database())
+        db = load_database()
+        layout, _ = build(load_calibration(), db)
         self.types: dict[str, type] = {}      # every generated struct type by its C name
         self.calibration = ctypes_type(layout, real, self.types).in_dll(lib, "CORE_CALIBRATION")
         dl, rf, val = (ctypes.POINTER(self.types[n]) for n in
                        ("core_driveline_t", "core_residual_filter_t", "core_validity_t"))
+        messages, values = com_layout(db)
+        self.com_tick_t, self.com_t = _com_types(real, len(messages), len(values),
+                                                 max(len(m.signals) for m in messages))
+        tick_p, com_p, text = (ctypes.POINTER(self.com_tick_t), ctypes.POINTER(self.com_t),
+                               ctypes.c_char_p)
         signatures = {
             "e2e_crc8_sae_j1850": (u8, [ctypes.POINTER(u8), size]),
             "e2e_frame_crc": (u8, [ctypes.POINTER(u8), size, size]),
@@ -70,6 +80,13 @@ class Core:
             "driveline_residual_filter_init": (None, [rf, ctypes.POINTER(real)] + [real] * 3),
             "driveline_residual_filter_step": (real, [rf, ctypes.POINTER(real)] + [real] * 3),
             "driveline_validity_step": (ValidityOut, [val, i32, ctypes.c_bool]),
+            "com_init": (None, [com_p, i32]),
+            "com_receive": (i32, [com_p, u32, ctypes.c_bool, ctypes.c_bool, ctypes.POINTER(u8),
+                                  u8, tick_p]),
+            "com_flush": (i32, [com_p, tick_p]),
+            "com_value_name": (text, [i32]),
+            "com_message_name": (text, [i32]),
+            "com_refusal_name": (text, [i32]),
         }
         for name, (restype, argtypes) in signatures.items():
             f = getattr(lib, name)
@@ -81,6 +98,14 @@ class Core:
         self.power_balance_bound = lib.truck_model_power_balance_bound
         self.cusum_step = lib.cusum_step
         self.next_counter = lib.e2e_next_counter
+        # the library's orders of messages, values and refusals, which its ticks and
+        # counters follow: the DBC's, as the generator wrote them (com_plant.h)
+        self.com_messages = _names(lib.com_message_name)
+        self.com_values = _names(lib.com_value_name)
+        self.com_refusals = _names(lib.com_refusal_name)
+        if (self.com_messages != [m.name for m in messages] or self.com_values != values
+                or self.com_refusals != list(REFUSALS)):
+            raise CoreNotBuilt(f"{path}: built from other generated files; run make core")
 
     # -- truckbus.e2e --------------------------------------------------------------------
     def crc8_sae_j1850(self, data: bytes) -> int:
@@ -110,6 +135,11 @@ class Core:
 
     def validity(self, delay: int, holdoff: int) -> Validity:
         return Validity(self, self.types["core_validity_t"](delay, holdoff))
+
+    # -- ecu_diag.com ---------------------------------------------------------------------
+    def com(self, timeout_ticks: int) -> CCom:
+        """ecu_diag.com.Com(db, timeout_ticks) over a com_t of its own."""
+        return CCom(self, timeout_ticks)
 
 
 class Driveline:
@@ -166,3 +196,87 @@ class Validity:
     def step(self, ticks_engaged: int, engaged: bool) -> tuple[int, bool, bool, bool]:
         out = self.lib.driveline_validity_step(self.v, ticks_engaged, engaged)
         return out.engaged, out.valid, out.start, out.update
+
+
+def _names(name_of) -> list[str]:
+    """The names a com_*_name function gives, from 0 to its first NULL."""
+    out = []
+    while (name := name_of(len(out))) is not None:
+        out.append(name.decode())
+    return out
+
+
+def _com_types(real, n_messages: int, n_values: int, n_signals: int) -> tuple[type, type]:
+    """com_tick_t and com_t of include/com.h, of the generated sizes."""
+    i64, u32, u8, b = ctypes.c_int64, ctypes.c_uint32, ctypes.c_uint8, ctypes.c_bool
+
+    class ComTick(ctypes.Structure):
+        _fields_ = [("tick", i64), ("values", real * n_values), ("fresh", u32),
+                    ("timed_out", u32), ("has_outage_from", b), ("outage_from", i64)]
+
+    class ComState(ctypes.Structure):
+        _fields_ = [("timeout_ticks", ctypes.c_int32), ("refused", u32 * len(REFUSALS)),
+                    ("timeouts", u32), ("outages", u32), ("ticks", u32),
+                    ("values", real * n_values),
+                    ("has_counter_of", b * n_messages), ("counter_of", u8 * n_messages),
+                    ("has_last_seen", b * n_messages), ("last_seen", i64 * n_messages),
+                    ("timed_out", u32),
+                    ("assembling", b), ("counter", u8), ("frames", u32),
+                    ("pending", real * n_values), ("has_raw_tick", b), ("raw_tick", i64),
+                    ("has_last_tick", b), ("last_tick", i64), ("last_counter", u8)]
+
+    return ComTick, ComState
+
+
+class CCom:
+    """ecu_diag.com.Com's receive and flush over src/com.c: the same Tick objects (values
+    as floats of the library's real_t, equal to the Python's ints and floats in double),
+    and its counters ``refused``, ``timeouts``, ``outages`` and ``ticks``."""
+
+    def __init__(self, core: Core, timeout_ticks: int):
+        self.lib = core.lib
+        self.names = core.com_messages
+        self._values = core.com_values
+        self.state = core.com_t()
+        self._ref = ctypes.byref(self.state)
+        self._out = (core.com_tick_t * 2)()
+        self.lib.com_init(self._ref, timeout_ticks)
+        self.timeout_ticks = timeout_ticks
+
+    def _ticks(self, n: int) -> list[Tick]:
+        out = []
+        for t in self._out[:n]:
+            fresh = frozenset(m for k, m in enumerate(self.names) if t.fresh >> k & 1)
+            timed_out = frozenset(m for k, m in enumerate(self.names) if t.timed_out >> k & 1)
+            out.append(Tick(t.tick, dict(zip(self._values, t.values)), fresh, timed_out,
+                            t.outage_from if t.has_outage_from else None))
+        return out
+
+    def receive(self, frame) -> list[Tick]:
+        """Take one frame (a python-can Message); return the ticks it completes."""
+        data = bytes(frame.data)
+        buf = (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data.ljust(1, b"\0"))
+        n = self.lib.com_receive(self._ref, frame.arbitration_id, frame.is_extended_id,
+                                 frame.is_remote_frame or frame.is_error_frame, buf,
+                                 min(len(data), 255), self._out)
+        return self._ticks(n)
+
+    def flush(self) -> list[Tick]:
+        """Hand on a tick still being assembled (at the end of a run)."""
+        return self._ticks(self.lib.com_flush(self._ref, self._out))
+
+    @property
+    def refused(self) -> dict[str, int]:
+        return dict(zip(REFUSALS, self.state.refused))
+
+    @property
+    def timeouts(self) -> int:
+        return self.state.timeouts
+
+    @property
+    def outages(self) -> int:
+        return self.state.outages
+
+    @property
+    def ticks(self) -> int:
+        return self.state.ticks

@@ -17,6 +17,13 @@ writes into ecu_diag/core/generated/ (or DIR):
   the shortest decimal that reads back as the same double (at most 17 significant
   digits), so the double build holds the Python's values bit for bit.
 - ``e2e_crc8_table.h``: truckbus.e2e's CRC-8 table as a ``static const`` array for src/e2e.c.
+- ``com_plant.h``, ``com_plant_table.h``: what ECU Com (src/com.c) knows of the plant's
+  messages, from the cantools database objects: their order (``messages_from(db, PLANT)``,
+  bit k of a tick's message masks), the order of the values a tick carries (every signal
+  of those messages but crc, alive_counter and tick, as ``ecu_diag.com.Com.values``), and
+  for src/com.c only each message's frame id and length (the codec's macros), CRC byte
+  (``truckbus.e2e.crc_byte_index``), counter and tick signals, and a decoder over the
+  codec's ``unpack``, ``_decode`` and ``_is_in_phys_range`` functions.
 
 A calibration ``load_calibration`` or a diagnosis system refuses is refused with its
 one-line message (exit 1). ``--check`` writes nothing and exits 1 with one line naming
@@ -31,13 +38,15 @@ import sys
 from pathlib import Path
 
 import cantools
+from cantools.database.can.c_source import camel_to_snake_case
 from cantools.database.can.c_source import generate as cantools_c_source
 
 from ecu_diag.calibration import CalibrationError, load_calibration
+from ecu_diag.com import TICK_MOD
 from ecu_diag.core import cstruct
 from ecu_diag.core.calibration_c import build
 from truckbus import e2e
-from truckbus.dbc import DEFAULT_DBC, DbcError, load_database
+from truckbus.dbc import DEFAULT_DBC, PLANT, DbcError, load_database, messages_from
 
 GENERATED = Path(__file__).resolve().parent / "generated"
 COMMAND = "python -m ecu_diag.core.generate"
@@ -82,11 +91,139 @@ def crc_table() -> str:
             + ",\n    ".join(rows) + ",\n};\n\n#endif\n")
 
 
+# The signals of the end-to-end protection and the tick, which are not values (as Com's)
+PROTOCOL = ("crc", "alive_counter", "tick")
+
+
+def com_layout(db) -> tuple[list, list[str]]:
+    """The plant's messages in Com's order and the values of a tick in theirs: every signal
+    of those messages but the protocol's, message by message, as ``Com.values`` holds them."""
+    messages = messages_from(db, PLANT)
+    return messages, [s.name for m in messages for s in m.signals if s.name not in PROTOCOL]
+
+
+def _whole(m, name: str) -> None:
+    """alive_counter (4 bits, as truckbus.e2e counts) and tick (at most the 20 bits of
+    TICK_MOD): unsigned raw integers, which the C takes from the decoded double exactly as
+    the Python's int() does."""
+    s = m.get_signal_by_name(name)
+    bits = 4 if name == "alive_counter" else TICK_MOD.bit_length() - 1
+    if (s.is_signed or s.scale != 1 or s.offset != 0 or s.conversion.is_float
+            or not (s.length == bits if name == "alive_counter" else s.length <= bits)):
+        raise DbcError(f"{m.name}.{name}: Com takes an unsigned integer of "
+                       f"{'' if name == 'alive_counter' else 'at most '}{bits} bits, "
+                       "scale 1, offset 0")
+
+
+_MESSAGE_T = """typedef struct {
+    uint32_t frame_id;
+    uint8_t length;                          /* bytes */
+    uint8_t crc_index;                       /* the byte of its crc signal */
+    uint8_t alive_counter;                   /* positions among its signals, in DBC order */
+    bool has_tick;
+    uint8_t tick;
+    uint8_t first_value;                     /* its values: first_value .. + n_values - 1 */
+    uint8_t n_values;
+    uint8_t value_signal[COM_MAX_SIGNALS];   /* the position of each value among its signals */
+    const char *name;
+} com_message_t;
+"""
+
+
+def com(db, codec_header: str) -> dict[str, str]:
+    """com_plant.h (sizes, message bits and value indices) and com_plant_table.h (the
+    messages' table and decoder, for src/com.c only), naming the codec's macros and
+    functions as cantools does (each checked against the codec's header text)."""
+    messages, values = com_layout(db)
+    others = [m for m in db.messages if PLANT not in m.senders]
+    if not 1 <= len(messages) <= 32:
+        raise DbcError(f"{len(messages)} {PLANT} messages: a tick's message masks hold 1 to 32")
+    if len({v.upper() for v in values}) != len(values) or len(values) > 255:
+        raise DbcError(f"the {PLANT} messages' signals must have at most 255 distinct names")
+    db_name = "truck"
+
+    def macro(m, what: str) -> str:
+        name = f"{db_name.upper()}_{camel_to_snake_case(m.name).upper()}_{what}"
+        assert f"#define {name} " in codec_header, name
+        return name
+
+    def function(m, s, what: str) -> str:
+        name = f"{db_name}_{camel_to_snake_case(m.name)}_{camel_to_snake_case(s.name)}_{what}"
+        assert f" {name}(" in codec_header, name
+        return name
+
+    origin = (f"/* {_BY}\n * From dbc/truck.dbc through cantools' database objects: the plant's"
+              f" messages as ECU Com\n * receives them, in truckbus.dbc.messages_from(db, PLANT)'s"
+              f" order")
+    public = [f"#define COM_N_MESSAGES {len(messages)}",
+              f"#define COM_N_VALUES {len(values)}",
+              f"#define COM_N_OTHER_IDS {len(others)}",
+              f"#define COM_MAX_SIGNALS {max(len(m.signals) for m in messages)}",
+              f"#define COM_ALL_MESSAGES 0x{(1 << len(messages)) - 1:X}u",
+              "", "/* message k: bit k of com_tick_t's fresh and timed_out */"]
+    public += [f"#define COM_MSG_{m.name.upper()} {k}" for k, m in enumerate(messages)]
+    public += ["", "/* value i: com_tick_t's values[i], every signal of the messages but crc,"
+               " alive_counter and tick */"]
+    public += [f"#define COM_V_{v.upper()} {i}" for i, v in enumerate(values)]
+
+    rows, cases, first = [], [], 0
+    for m in messages:
+        names = [s.name for s in m.signals]
+        if "alive_counter" not in names or "crc" not in names:
+            raise DbcError(f"{m.name}: a {PLANT} message carries crc and alive_counter")
+        _whole(m, "alive_counter")
+        has_tick = "tick" in names
+        if has_tick:
+            _whole(m, "tick")
+        kept = [j for j, name in enumerate(names) if name not in PROTOCOL]
+        rows.append(f"    {{{macro(m, 'FRAME_ID')}, {macro(m, 'LENGTH')}, "
+                    f"{e2e.crc_byte_index(m)}u, {names.index('alive_counter')}u, "
+                    f"{'true' if has_tick else 'false'}, {names.index('tick') if has_tick else 0}u, "
+                    f"{first}u, {len(kept)}u, {{{', '.join(map(str, kept)) or '0'}}}, "
+                    f"\"{m.name}\"}},")
+        first += len(kept)
+        snake = camel_to_snake_case(m.name)
+        cases += [f"    case COM_MSG_{m.name.upper()}: {{",
+                  f"        struct {db_name}_{snake}_t m;",
+                  f"        (void){db_name}_{snake}_unpack(&m, data, {macro(m, 'LENGTH')});"]
+        cases += [f"        signals[{j}] = {function(m, s, 'decode')}(m.{camel_to_snake_case(s.name)});"
+                  for j, s in enumerate(m.signals)]
+        cases += ["        return " + "\n            && ".join(
+                      f"{function(m, s, 'is_in_phys_range')}(signals[{j}])"
+                      for j, s in enumerate(m.signals)) + ";",
+                  "    }"]
+    table = (origin + ".\n * For src/com.c only: each message's frame id and length (the codec's),"
+             " its CRC byte\n * (truckbus.e2e.crc_byte_index), where its alive counter, tick and"
+             " values are among its\n * signals, and its decoder over the codec. */\n"
+             "#ifndef COM_PLANT_TABLE_H\n#define COM_PLANT_TABLE_H\n\n"
+             "#include <stdbool.h>\n#include <stdint.h>\n\n"
+             "#include \"com_plant.h\"\n#include \"truck.h\"\n\n" + _MESSAGE_T + "\n"
+             "static const com_message_t COM_MESSAGES[COM_N_MESSAGES] = {\n"
+             + "\n".join(rows) + "\n};\n\n"
+             "/* the messages other nodes send (the ECU's own): not the ECU's to check */\n"
+             "static const uint32_t COM_OTHER_IDS[COM_N_OTHER_IDS] = {\n"
+             + "\n".join(f"    {macro(m, 'FRAME_ID')}," for m in others) + "\n};\n\n"
+             "static const char *const COM_VALUE_NAMES[COM_N_VALUES] = {\n"
+             + "\n".join(f"    \"{v}\"," for v in values) + "\n};\n\n"
+             "/* The signals of a frame of message (its length in bytes at data) in DBC order,"
+             " as cantools'\n * decode(scaling=True) gives them, in double; true when every"
+             " one is within its DBC\n * [minimum, maximum] (the codec's is_in_phys_range). */\n"
+             "static bool com_decode(int32_t message, const uint8_t *data,"
+             " double signals[COM_MAX_SIGNALS])\n{\n"
+             "    switch (message) {\n" + "\n".join(cases) + "\n"
+             "    default:\n        return false;\n    }\n}\n\n#endif\n")
+    return {"com_plant.h": (origin + ". */\n#ifndef COM_PLANT_H\n#define COM_PLANT_H\n\n"
+                            + "\n".join(public) + "\n\n#endif\n"),
+            "com_plant_table.h": table}
+
+
 def render(calibration_path: Path | None = None, dbc_path: Path = DEFAULT_DBC) -> dict[str, str]:
     """Every generated file's name and text; CalibrationError or DbcError if refused."""
     cal = load_calibration(calibration_path)
     db = load_database(dbc_path)
-    return {**codec(dbc_path), **calibration(cal, db), "e2e_crc8_table.h": crc_table()}
+    truck = codec(dbc_path)
+    return {**truck, **calibration(cal, db), "e2e_crc8_table.h": crc_table(),
+            **com(db, truck["truck.h"])}
 
 
 def _shown(path: Path) -> str:
