@@ -22,14 +22,16 @@ test: $(STAMP) core
 	$(BIN)/python -m pytest -q
 
 # the C core (ecu_diag/core, docs/core.md): host shared libraries, double and float, for
-# the ctypes binding and the tests; CORE_OUT elsewhere builds a copy there
+# the ctypes binding and the tests; CORE_OUT elsewhere builds a copy there, and CORE_GEN
+# from the generated files of another directory (python -m ecu_diag.core.generate --out)
 CORE        := ecu_diag/core
 CORE_OUT    ?= out/core
+CORE_GEN    ?= $(CORE)/generated
 CORE_CC     ?= gcc
 CORE_CFLAGS := -std=c99 -Wall -Wextra -Wconversion -Werror -O2 -fPIC
-CORE_INC    := -I$(CORE)/include -I$(CORE)/generated
-CORE_SRC    := $(wildcard $(CORE)/src/*.c) $(wildcard $(CORE)/generated/*.c)
-CORE_DEPS   := $(CORE_SRC) $(wildcard $(CORE)/include/*.h) $(wildcard $(CORE)/generated/*.h)
+CORE_INC    := -I$(CORE)/include -I$(CORE_GEN)
+CORE_SRC    := $(wildcard $(CORE)/src/*.c) $(wildcard $(CORE_GEN)/*.c)
+CORE_DEPS   := $(CORE_SRC) $(wildcard $(CORE)/include/*.h) $(wildcard $(CORE_GEN)/*.h)
 # $(call need,COMMAND,PACKAGE): fail with one line when COMMAND is not installed
 need = @command -v $(1) >/dev/null 2>&1 || { echo "$(1) not found: apt-get install $(2)"; exit 1; }
 

@@ -5,8 +5,9 @@
 ``CORE_CALIBRATION`` as a ctypes structure of the generated layout. Its methods take and
 return what the Python functions of the same name do (``crc8_sae_j1850(bytes)``,
 ``candidates(alarmed, masks, all_faults)``, ``Driveline``, ``ResidualFilter`` and
-``Validity`` objects; ``com(timeout_ticks)`` an ``ecu_diag.com.Com`` over src/com.c),
-so a test holds the two side by side.
+``Validity`` objects; ``com(timeout_ticks)`` an ``ecu_diag.com.Com`` over src/com.c;
+``system1()`` a diagnosis system with System1's ``init_state`` and ``step`` over
+src/system1.c and src/diagnosis.c), so a test holds the two side by side.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from pathlib import Path
 from ecu_diag.calibration import load_calibration
 from ecu_diag.com import Tick
 from ecu_diag.core.calibration_c import build
-from ecu_diag.core.cstruct import ctypes_type
+from ecu_diag.core.cstruct import Struct, ctypes_type
 from ecu_diag.core.generate import com_layout
+from ecu_diag.diagnoser import Outputs
 from truckbus.codec import REFUSALS
 from truckbus.dbc import load_database
 
@@ -61,6 +63,16 @@ class Core:
                                                  max(len(m.signals) for m in messages))
         tick_p, com_p, text = (ctypes.POINTER(self.com_tick_t), ctypes.POINTER(self.com_t),
                                ctypes.c_char_p)
+        (self.diag_state_t, self.diag_filter_t, self.diag_residuals_t, self.diag_outputs_t,
+         self.system1_state_t) = _diag_types(real, {m: _dim(layout, m) for m in (
+             "CORE_MAX_TESTS", "CORE_MAX_RESIDUALS", "CORE_MAX_EXONERATIONS")})
+        self.diag_report_t = ctypes.CFUNCTYPE(None, ctypes.c_void_p,
+                                              ctypes.POINTER(self.diag_outputs_t))
+        cal_p, system_p = (ctypes.POINTER(self.types[n]) for n in ("core_calibration_t", "core_system_t"))
+        dstate_p, filter_p, res_p, out_p, s1_p = (ctypes.POINTER(t) for t in (
+            self.diag_state_t, self.diag_filter_t, self.diag_residuals_t, self.diag_outputs_t,
+            self.system1_state_t))
+        reals = ctypes.POINTER(real)
         signatures = {
             "e2e_crc8_sae_j1850": (u8, [ctypes.POINTER(u8), size]),
             "e2e_frame_crc": (u8, [ctypes.POINTER(u8), size, size]),
@@ -87,6 +99,15 @@ class Core:
             "com_value_name": (text, [i32]),
             "com_message_name": (text, [i32]),
             "com_refusal_name": (text, [i32]),
+            "diag_usable": (u32, [u32]),
+            "diag_init": (None, [dstate_p]),
+            "diag_voltage_filter": (real, [filter_p, real, real]),
+            "diag_sampled_gear": (i32, [dstate_p, real, i32]),
+            "diag_step": (None, [system_p, dstate_p, res_p, u32, out_p]),
+            "system1_init": (None, [s1_p]),
+            "system1_residuals": (None, [cal_p, s1_p, reals, res_p]),
+            "system1_step": (None, [cal_p, s1_p, reals, u32, out_p, self.diag_report_t,
+                                    ctypes.c_void_p]),
         }
         for name, (restype, argtypes) in signatures.items():
             f = getattr(lib, name)
@@ -140,6 +161,13 @@ class Core:
     def com(self, timeout_ticks: int) -> CCom:
         """ecu_diag.com.Com(db, timeout_ticks) over a com_t of its own."""
         return CCom(self, timeout_ticks)
+
+    # -- ecu_diag.systems ------------------------------------------------------------------
+    def system1(self, report=None) -> CSystem1:
+        """ecu_diag.systems.system1.System1 over src/system1.c, with the library's
+        calibration; ``report(outputs)``, when given, is called from the C's reporting
+        call on every step."""
+        return CSystem1(self, report)
 
 
 class Driveline:
@@ -280,3 +308,102 @@ class CCom:
     @property
     def ticks(self) -> int:
         return self.state.ticks
+
+
+def _dim(layout: Struct, macro: str) -> int:
+    """The size of the generated array dimension ``macro`` in ``layout``."""
+    for f in layout.fields:
+        if f.dim is not None and f.dim.macro == macro:
+            return f.dim.size
+        if isinstance(f.type, Struct) and (n := _dim(f.type, macro)):
+            return n
+    return 0
+
+
+def _diag_types(real, n: dict[str, int]) -> tuple[type, ...]:
+    """diag_state_t, diag_filter_t, diag_residuals_t, diag_outputs_t (include/diagnosis.h)
+    and system1_state_t (include/system1.h), of the generated sizes."""
+    b, i32, u32 = ctypes.c_bool, ctypes.c_int32, ctypes.c_uint32
+    tests, residuals, ex = n["CORE_MAX_TESTS"], n["CORE_MAX_RESIDUALS"], n["CORE_MAX_EXONERATIONS"]
+
+    class DiagState(ctypes.Structure):
+        _fields_ = [("T", real * tests), ("r", real * tests), ("bound", real * tests),
+                    ("valid", b * tests), ("failed", u32), ("shadow", real * ex),
+                    ("exonerated", u32), ("has_gear_cmd", b), ("gear_cmd", i32), ("gear", i32)]
+
+    class DiagFilter(ctypes.Structure):
+        _fields_ = [("initialised", b), ("y", real)]
+
+    class DiagResiduals(ctypes.Structure):
+        _fields_ = [("r", real * residuals), ("valid", b * residuals),
+                    ("bound", real * residuals), ("effect", real * ex)]
+
+    class DiagTestResult(ctypes.Structure):
+        _fields_ = [("valid", b), ("alarm", b), ("r", real), ("T", real), ("T_over_J", real),
+                    ("bound", real)]
+
+    class DiagOutputs(ctypes.Structure):
+        _fields_ = [("n_tests", i32), ("tests", DiagTestResult * tests), ("candidates", u32),
+                    ("alarmed", u32), ("gear", i32)]
+
+    class System1State(ctypes.Structure):
+        _fields_ = [("diag", DiagState), ("Uf_c", DiagFilter), ("Uf_s", DiagFilter)]
+
+    return DiagState, DiagFilter, DiagResiduals, DiagOutputs, System1State
+
+
+def outputs_of(out) -> Outputs:
+    """A diag_outputs_t as the Python system's Outputs (its tests' dicts in its order)."""
+    tests = [{"valid": t.valid, "alarm": t.alarm, "T_over_J": t.T_over_J, "r": t.r, "T": t.T,
+              "bound": t.bound} for t in out.tests[:out.n_tests]]
+    return Outputs(tests, out.candidates, out.alarmed, out.gear)
+
+
+class CSystem1:
+    """ecu_diag.systems.system1.System1's ``init_state`` and ``step(state, x, usable)``
+    over src/system1.c: the state is a system1_state_t, x the tick's values by name, usable
+    the names of the messages not timed out; step returns the same Outputs (floats of the
+    library's real_t). Also the attributes the ECU reads of a system: ``faults``,
+    ``masks``, ``test_names``, ``n_tests``, ``all_faults``, ``J``, ``robust``."""
+
+    number = 1
+
+    def __init__(self, core: Core, report=None):
+        self.core, self.lib = core, core.lib
+        self.cal = ctypes.byref(core.calibration)
+        sc = core.calibration.system1.common
+        self.faults = [sc.faults[i].decode() for i in range(sc.n_faults)]
+        self.n_tests = sc.n_tests
+        self.test_names = [sc.tests[k].name.decode() for k in range(sc.n_tests)]
+        self.masks = list(sc.masks[:sc.n_tests])
+        self.all_faults = sc.all_faults
+        self.robust, self.latch = sc.robust, sc.latch_alarms
+        self.J = [sc.tests[k].J_robust if sc.robust else sc.tests[k].J for k in range(sc.n_tests)]
+        self.needs = [frozenset(m for b, m in enumerate(core.com_messages)
+                                if sc.tests[k].needs >> b & 1) for k in range(sc.n_tests)]
+        self._values = core.com_values
+        self._bit = {m: 1 << b for b, m in enumerate(core.com_messages)}
+        self._real_values = core.real * len(self._values)
+        self._out = core.diag_outputs_t()
+        self.reports = 0                         # calls of the reporting function
+        self._user_report = report
+        self._report = core.diag_report_t(self._on_report)
+
+    def _on_report(self, ctx, out) -> None:
+        self.reports += 1
+        if self._user_report is not None:
+            self._user_report(outputs_of(out.contents))
+
+    def init_state(self):
+        state = self.core.system1_state_t()
+        self.lib.system1_init(ctypes.byref(state))
+        return state
+
+    def usable_mask(self, usable) -> int:
+        return sum(self._bit[m] for m in usable)
+
+    def step(self, state, x: dict[str, float], usable) -> Outputs:
+        values = self._real_values(*(x[name] for name in self._values))
+        self.lib.system1_step(self.cal, ctypes.byref(state), values, self.usable_mask(usable),
+                              ctypes.byref(self._out), self._report, None)
+        return outputs_of(self._out)

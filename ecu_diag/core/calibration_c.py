@@ -24,6 +24,10 @@ The rules, by which a reader maps a TOML key to its C member:
   calibration order (``core_test_t``: name, nu, J, nu_robust, J_robust, each nu a gear
   table of n_gears + 1 entries, a number expanded; lowpass_tau_s and its gain r_gain)
   with ``masks[k]`` the fault set of test k (bit i for fault i, ``isolation.fault_masks``);
+  each test's ``residual``, its position among the system's residuals (``residuals``, the
+  names of the system's ``reads`` in their order, which its residuals come in), and
+  ``needs``, the messages of the signals it reads (the Python system's ``needs``, bit m
+  for message m of com_plant.h, ``COM_MSG_...``);
   ``robust``, ``latch_alarms``; and when robust, ``kappa`` and the exoneration entries
   (test index, fault bit, size) in file order. ``.dynamic`` (``core_dynamic_t``, Systems 2
   and 3) holds the dynamic tests' settings with their ResidualFilter, Validity and filter
@@ -147,15 +151,23 @@ def _gear_tables(system, entry: dict, nu_key: str, J_key: str) -> tuple[list[flo
     return system.gear_table(entry[nu_key]), float(entry[J_key])
 
 
-def _tests(system, sc: dict, gear: Dim, max_tests: Dim) -> tuple[list[Field], dict]:
+def _needs(system, k: int, message_bit: dict[str, int]) -> int:
+    """Test k's needs (the messages its signals come in) as a bitmask of message_bit's."""
+    return sum(1 << message_bit[m] for m in system.needs[k])
+
+
+def _tests(system, sc: dict, gear: Dim, max_tests: Dim, message_bit: dict[str, int]
+           ) -> tuple[list[Field], dict]:
     test_t = Struct("core_test_t", (
         Field("name", TEXT), Field("nu", REAL, gear), Field("J", REAL),
         Field("nu_robust", REAL, gear), Field("J_robust", REAL), Field("lowpass_tau_s", REAL),
-        Field("r_gain", REAL, doc="filter_gain(tick_period, lowpass_tau_s), 1 without a low-pass")),
+        Field("r_gain", REAL, doc="filter_gain(tick_period, lowpass_tau_s), 1 without a low-pass"),
+        Field("residual", INT32, doc="its position among the system's residuals"),
+        Field("needs", UINT32, doc="bit m: it reads a signal of message m (COM_MSG_...)")),
         "an enabled test of [systemN.tests.<name>]")
     handled = {"faults", "J", "J_robust", "lowpass_tau_s", "enabled"}
     assert set(schema.TEST) == handled, f"test keys changed: {sorted(set(schema.TEST) ^ handled)}"
-    tests = []
+    tests, order = [], list(system.reads)
     for k, name in enumerate(system.test_names):
         entry = sc["tests"][name]
         nu, J = _gear_tables(system, entry, "nu", "J")
@@ -164,7 +176,8 @@ def _tests(system, sc: dict, gear: Dim, max_tests: Dim) -> tuple[list[Field], di
         assert picked == (system.nu[k], system.J[k]), f"{name}: not the pair systems/base.py picks"
         tests.append({"name": name, "nu": nu, "J": J, "nu_robust": nu_r, "J_robust": J_r,
                       "lowpass_tau_s": float(entry.get("lowpass_tau_s", 0.0)),
-                      "r_gain": float(system.r_gain[k])})
+                      "r_gain": float(system.r_gain[k]), "residual": order.index(name),
+                      "needs": _needs(system, k, message_bit)})
     masks = fault_masks(system.faults, system.structure, system.test_names)
     assert masks == system.masks
     fields = [Field("n_tests", INT32), Field("tests", test_t, max_tests),
@@ -172,19 +185,24 @@ def _tests(system, sc: dict, gear: Dim, max_tests: Dim) -> tuple[list[Field], di
     return fields, {"n_tests": len(tests), "tests": tests, "masks": masks}
 
 
-def _common(system, sc: dict, dims: dict[str, Dim]) -> tuple[Struct, dict]:
+def _common(system, sc: dict, dims: dict[str, Dim], message_bit: dict[str, int]
+            ) -> tuple[Struct, dict]:
     flags = [k for k in schema.COMMON if k != "faults"]
     flag_fields, flag_value = _scalars(schema.COMMON, sc, flags)
-    test_fields, test_value = _tests(system, sc, dims["gear"], dims["tests"])
+    test_fields, test_value = _tests(system, sc, dims["gear"], dims["tests"], message_bit)
     ex_t = Struct("core_exoneration_t", (Field("test", INT32, doc="index into tests"),
                                          Field("fault_bit", UINT32), Field("size", REAL)),
                   "an entry of [systemN.exoneration] (robust systems only)")
     assert set(schema.EXONERATION) == {"test", "size"}
     fields = (Field("n_faults", INT32), Field("faults", TEXT, dims["faults"]),
-              Field("all_faults", UINT32), *flag_fields, *test_fields, Field("kappa", REAL),
+              Field("all_faults", UINT32), *flag_fields,
+              Field("n_residuals", INT32),
+              Field("residuals", TEXT, dims["residuals"], "its residuals, in the order of reads"),
+              *test_fields, Field("kappa", REAL),
               Field("n_exoneration", INT32), Field("exoneration", ex_t, dims["exoneration"]))
     value = {"n_faults": len(system.faults), "faults": list(system.faults),
-             "all_faults": system.all_faults, **flag_value, **test_value,
+             "all_faults": system.all_faults, **flag_value,
+             "n_residuals": len(system.reads), "residuals": list(system.reads), **test_value,
              "kappa": float(system.kappa), "n_exoneration": len(system.exoneration),
              "exoneration": [{"test": k, "fault_bit": bit, "size": size}
                              for k, _, _, bit, size in system.exoneration]}
@@ -213,8 +231,9 @@ def _dynamic(system, sc: dict) -> tuple[Struct, dict]:
 _OWN_DERIVED = {3: {"a_soc": ("filter_gain(tick_period, soc_derivative_tau_s)", lambda s: s.a_soc)}}
 
 
-def _system(n: int, system, sc: dict, dims: dict[str, Dim]) -> tuple[Struct, dict]:
-    common_t, common_v = _common(system, sc, dims)
+def _system(n: int, system, sc: dict, dims: dict[str, Dim], message_bit: dict[str, int]
+            ) -> tuple[Struct, dict]:
+    common_t, common_v = _common(system, sc, dims, message_bit)
     fields, value = [Field("common", common_t)], {"common": common_v}
     keys = set(schema.SYSTEMS[n])
     if set(schema.DYNAMIC) <= keys:
@@ -249,7 +268,9 @@ def build(cal: dict, db) -> tuple[Struct, dict]:
     """The layout and value of CORE_CALIBRATION for ``cal`` (as load_calibration gives it)
     and the CAN database ``db``; raises CalibrationError for a system the ECU refuses."""
     dt = cal["com"]["tick_period"]
-    signal_message = {s.name: m.name for m in messages_from(db, PLANT) for s in m.signals}
+    messages = messages_from(db, PLANT)
+    signal_message = {s.name: m.name for m in messages for s in m.signals}
+    message_bit = {m.name: k for k, m in enumerate(messages)}       # com_plant.h's COM_MSG_
     systems = {n: create(n, cal, signal_message, dt) for n in schema.SYSTEMS}
     com_t, com_v = _table("com", schema.COM, cal["com"])
     n_dtc, dtc, dtc_v = _dtc(cal["dtc"])
@@ -258,13 +279,15 @@ def build(cal: dict, db) -> tuple[Struct, dict]:
     dims = {"gear": Dim(_GEAR, ratios_dim.size + 1),
             "tests": Dim("CORE_MAX_TESTS", max(s.n_tests for s in systems.values())),
             "faults": Dim("CORE_MAX_FAULTS", max(len(s.faults) for s in systems.values())),
+            "residuals": Dim("CORE_MAX_RESIDUALS", max(len(s.reads) for s in systems.values())),
             "exoneration": Dim("CORE_MAX_EXONERATIONS",
                                max(1, *(len(s.exoneration) for s in systems.values())))}
     assert dims["faults"].size <= 32 and dims["tests"].size <= 32, "bitmasks of 32 bits"
+    assert len(messages) <= 32, "message masks of 32 bits"
     fields = [Field("com", com_t), n_dtc, dtc, Field("model", model_t)]
     value = {"com": com_v, **dtc_v, "model": model_v}
     for n, system in systems.items():
-        t, v = _system(n, system, cal[f"system{n}"], dims)
+        t, v = _system(n, system, cal[f"system{n}"], dims, message_bit)
         fields.append(Field(f"system{n}", t))
         value[f"system{n}"] = v
     der_t, der_v = _derived(cal, systems[1], Driveline(cal["model"]), ratios_dim)

@@ -165,6 +165,8 @@ const core_calibration_t CORE_CALIBRATION = {
             .all_faults = 0x1Fu,
             .latch_alarms = true,
             .robust = true,
+            .n_residuals = 4,
+            .residuals = {"T1", "T2", "T3", "T4"},
             .n_tests = 4,
             .tests = {
                 {
@@ -183,6 +185,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(4.84),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 0,
+                    .needs = 0x8u,
                 },
                 {
                     .name = "T2",
@@ -201,6 +205,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(814.892),
                     .lowpass_tau_s = REAL_C(0.1),
                     .r_gain = REAL_C(0.11750309741540454),
+                    .residual = 1,
+                    .needs = 0x2Au,
                 },
                 {
                     .name = "T3",
@@ -220,6 +226,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(31.3793),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 2,
+                    .needs = 0x2Eu,
                 },
                 {
                     .name = "T4",
@@ -239,6 +247,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(1857.78),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 3,
+                    .needs = 0x2Eu,
                 },
             },
             .masks = {0x14u, 0x7u, 0xAu, 0x19u},
@@ -256,6 +266,8 @@ const core_calibration_t CORE_CALIBRATION = {
             .all_faults = 0x1Fu,
             .latch_alarms = true,
             .robust = true,
+            .n_residuals = 5,
+            .residuals = {"T1", "T2", "T3", "T4", "T5"},
             .n_tests = 5,
             .tests = {
                 {
@@ -274,6 +286,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(4.84),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 0,
+                    .needs = 0x8u,
                 },
                 {
                     .name = "T2",
@@ -293,6 +307,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(89.3561),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 1,
+                    .needs = 0x2Eu,
                 },
                 {
                     .name = "T3",
@@ -311,6 +327,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(3461.93),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 2,
+                    .needs = 0x3Bu,
                 },
                 {
                     .name = "T4",
@@ -329,6 +347,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(3468.01),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 3,
+                    .needs = 0x3Fu,
                 },
                 {
                     .name = "T5",
@@ -348,6 +368,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(102.68),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 4,
+                    .needs = 0x2Au,
                 },
             },
             .masks = {0x14u, 0xAu, 0x7u, 0x19u, 0x12u},
@@ -396,6 +418,8 @@ const core_calibration_t CORE_CALIBRATION = {
             .all_faults = 0x7Fu,
             .latch_alarms = true,
             .robust = true,
+            .n_residuals = 7,
+            .residuals = {"T1", "T2", "T3", "T4", "T5", "T6", "T7"},
             .n_tests = 7,
             .tests = {
                 {
@@ -414,6 +438,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(6.58),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 0,
+                    .needs = 0x4u,
                 },
                 {
                     .name = "T2",
@@ -433,6 +459,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(15.3654),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 1,
+                    .needs = 0x2Eu,
                 },
                 {
                     .name = "T3",
@@ -451,6 +479,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(3461.96),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 2,
+                    .needs = 0x3Au,
                 },
                 {
                     .name = "T4",
@@ -469,6 +499,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(1511.68),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 3,
+                    .needs = 0x3Eu,
                 },
                 {
                     .name = "T5",
@@ -487,6 +519,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(3478.66),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 4,
+                    .needs = 0x3Eu,
                 },
                 {
                     .name = "T6",
@@ -505,6 +539,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(3803.13),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 5,
+                    .needs = 0x3Eu,
                 },
                 {
                     .name = "T7",
@@ -523,6 +559,8 @@ const core_calibration_t CORE_CALIBRATION = {
                     .J_robust = REAL_C(4175380.0),
                     .lowpass_tau_s = REAL_C(0.0),
                     .r_gain = REAL_C(1.0),
+                    .residual = 6,
+                    .needs = 0x3Au,
                 },
             },
             .masks = {0x30u, 0x6Eu, 0x47u, 0x5Bu, 0x6Du, 0x2Fu, 0xFu},

@@ -15,6 +15,7 @@
 #define CORE_LEN_MODEL_SOC_TABLE 11
 #define CORE_LEN_MODEL_U_OC_TABLE 11
 #define CORE_MAX_FAULTS 7
+#define CORE_MAX_RESIDUALS 7
 #define CORE_MAX_TESTS 7
 #define CORE_GEAR_TABLE_LEN 13
 #define CORE_MAX_EXONERATIONS 2
@@ -119,6 +120,8 @@ typedef struct {
     real_t J_robust;
     real_t lowpass_tau_s;
     real_t r_gain;    /* filter_gain(tick_period, lowpass_tau_s), 1 without a low-pass */
+    int32_t residual;    /* its position among the system's residuals */
+    uint32_t needs;    /* bit m: it reads a signal of message m (COM_MSG_...) */
 } core_test_t;
 
 /* an entry of [systemN.exoneration] (robust systems only) */
@@ -135,6 +138,8 @@ typedef struct {
     uint32_t all_faults;
     bool latch_alarms;
     bool robust;
+    int32_t n_residuals;
+    const char *residuals[CORE_MAX_RESIDUALS];    /* its residuals, in the order of reads */
     int32_t n_tests;
     core_test_t tests[CORE_MAX_TESTS];
     uint32_t masks[CORE_MAX_TESTS];    /* bit i: fault i is in test k's fault set */

@@ -2,8 +2,9 @@
  * (the Cortex-M4F's FPU is single precision). Integers are <stdint.h>'s fixed widths.
  *
  * REAL_C(x) writes a constant as a real_t, so the float build converts it explicitly
- * (-Wconversion) and the double build keeps it exact. core_sqrt, core_fabs and
- * core_exp are the <math.h> functions of real_t's precision. */
+ * (-Wconversion) and the double build keeps it exact. core_sqrt, core_fabs, core_exp
+ * and core_rint (to nearest, ties to even, in the default rounding mode) are the <math.h>
+ * functions of real_t's precision. */
 #ifndef CORE_TYPES_H
 #define CORE_TYPES_H
 
@@ -17,11 +18,13 @@ typedef float real_t;
 #define core_sqrt(x) sqrtf(x)
 #define core_fabs(x) fabsf(x)
 #define core_exp(x) expf(x)
+#define core_rint(x) rintf(x)
 #else
 typedef double real_t;
 #define core_sqrt(x) sqrt(x)
 #define core_fabs(x) fabs(x)
 #define core_exp(x) exp(x)
+#define core_rint(x) rint(x)
 #endif
 
 #define REAL_C(x) ((real_t)(x))
