@@ -65,6 +65,39 @@ def test_no_alarm_keeps_no_evidence_and_an_alarm_of_the_test_takes_the_clearing_
     while not d.exonerate(state, x, 1 << k1, 10):
         pass
     assert not d.exonerate(state, x, 1 << k1 | 1 << k5, 10)
+    assert state["shadow"] == [0.0, 0.0] and state["exonerated"] == 0    # evidence restarted
+
+
+def test_the_fault_effects_by_hand():
+    d = _system2()
+    assert d.fault_effect("T5", "f_em_R", 0.6, {}, {"I_em": 100.0}) == pytest.approx(
+        -0.4 * CAL["model"]["R_em"] * 100.0)
+    assert d.fault_effect("T5", "f_U_em_sens", 15.0, {}, {"I_em": 100.0}) == 15.0
+    names = ["w_gb", "gear", "clutch", "U_em_control", "ice_controller", "T_brake_control",
+             "SoC_est", "U_batt_a", "U_batt_b"]
+    d3 = create(3, CAL, {n: "M" for n in names}, CAL["com"]["tick_period"])
+    m = CAL["model"]
+    U_oc, I_em, Uf, Ub, size = 3.6, 50.0, 300.0, 700.0, 15.0
+    s = {"model": (0.0, Uf, I_em, 0.0, U_oc)}
+    # r2 = n U_oc - n R_i I_em |U_f| / U_b - U_b, with U_b and U_b + size
+    by_hand = -m["n_cells"] * m["R_i"] * I_em * Uf * (1.0 / (Ub + size) - 1.0 / Ub) - size
+    assert d3.fault_effect("T2", "f_U_batt_sens_b", size, s, {"U_batt_b": Ub}) == pytest.approx(by_hand)
+
+
+def test_clearing_never_empties_the_candidates():
+    d = _system2()
+    state = d.init_state()
+    k5 = d.test_names.index("T5")
+    usens = 1 << d.faults.index("f_U_em_sens")
+    d.exonerate = lambda *a: usens                       # T5 clears f_U_em_sens, whatever
+    x = {"U_em_control": 0.0, "U_em": 0.0, "I_em": 0.0, "w_gb": 0.0, "gear": 0.0,
+         "I_batt": 0.0, "SoC_est": 0.6, "w_ice": 0.0, "clutch": 0.0, "ice_controller": 0.0,
+         "T_brake_control": 0.0}
+    usable = frozenset({"M"})
+    state["failed"] = 1 << k5                  # T5 latched: its set is {f_em_R, f_U_em_sens}
+    assert d.step(state, x, usable).candidates == d.masks[k5] & ~usens
+    state["failed"] = 1 << d.test_names.index("T1") | 1 << k5     # {f_U_em_sens} alone
+    assert d.step(state, x, usable).candidates == usens
 
 
 def test_the_spec_switch_turns_exoneration_off():

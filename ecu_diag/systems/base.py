@@ -4,7 +4,7 @@ A system computes its residuals and their validity; this base runs the CUSUM of 
 test (not updated while invalid or while a message it reads is timed out), the
 alarms, and the candidates from the decision structure in the calibration.
 
-Two choices beyond the spec, both calibration data:
+Choices beyond the spec, all calibration data:
 - nu is scheduled on the selected gear (a table of n_gears + 1 entries, index 0 for no
   gear): the noise of a residual that uses w_em = u_em u_gb w_gb,sens grows with u_gb.
 - `lowpass_tau_s` of a test: its residual goes through 1/(tau p + 1) over its valid
@@ -83,8 +83,9 @@ class DiagnosisSystem:
         ex = sc.get("exoneration", {}) if self.robust else {}
         self.kappa = ex.get("kappa", 0.0)
         self.exoneration = []
-        for f, e in ((f, e) for f, e in ex.items() if f != "kappa"):
-            if e["test"] not in self.test_names or (e["test"], f) not in self.effects:
+        # a test left out (enabled = false) exonerates nothing
+        for f, e in ((f, e) for f, e in ex.items() if f != "kappa" and e["test"] in self.test_names):
+            if (e["test"], f) not in self.effects:
                 raise CalibrationError(f"calibration: system{self.number}.exoneration.{f}: "
                                        f"system{self.number} does not exonerate {f} by {e['test']}"
                                        f" (it can: {', '.join(f'{f2} by {t}' for t, f2 in sorted(self.effects))})")
@@ -148,14 +149,18 @@ class DiagnosisSystem:
         exoneration's shadow CUSUM runs on its test's valid ticks, with the test's
         (filtered) r and bound of the tick, and its fault is cleared once the shadow passes
         kappa J while the test has not alarmed. An alarm of the test takes the clearing
-        back; no alarm (latch off) starts everything again."""
+        back and restarts its evidence; no alarm (latch off) starts everything again."""
+        shadow = state["shadow"]
         if not alarmed:
-            state["shadow"] = [0.0] * len(self.exoneration)
+            for j in range(len(shadow)):
+                shadow[j] = 0.0
             state["exonerated"] = 0
             return 0
         cleared = 0
         for j, (k, test, fault, bit, size) in enumerate(self.exoneration):
             if alarmed >> k & 1:
+                shadow[j] = 0.0
+                state["exonerated"] &= ~(1 << j)
                 continue
             if state["valid"][k] and not state["exonerated"] >> j & 1:
                 d = abs(self.fault_effect(test, fault, size, state, x))

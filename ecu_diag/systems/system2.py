@@ -87,11 +87,14 @@ class System2(DiagnosisSystem):
 
     def fault_effect(self, test, fault, size, s, x):
         """T5 = U_filt - R_em I_em - k_a w_em: an offset of ``size`` V on U_em_sens moves
-        U_filt by it (after the 0.1 s filter); R_em times ``size`` gives U_filt - k_a w_em =
-        size R_em I_em, so T5 moves by (size - 1) R_em I_em_sens."""
+        U_filt by it (taken whole at once: the 0.1 s filter's lag is left to kappa); R_em
+        times ``size`` gives U_filt - k_a w_em = size R_em I_em, so T5 moves by
+        (size - 1) R_em I_em_sens."""
         if fault == "f_U_em_sens":
             return size
-        return (size - 1.0) * self.R * x["I_em"]
+        if fault == "f_em_R":
+            return (size - 1.0) * self.R * x["I_em"]
+        raise ValueError(f"no fault effect of {fault} on {test}")
 
     def bounds(self, s, x):
         """T2 as System 1's T3 (truck_model.battery_current_bound); T5, linear in R_em and

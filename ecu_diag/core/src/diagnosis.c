@@ -91,7 +91,12 @@ static uint32_t exonerate(const core_system_t *sys, diag_state_t *s, const diag_
     for (int32_t j = 0; j < n; j++) {
         const core_exoneration_t *e = &sys->exoneration[j];
         const int32_t k = e->test;
-        if (k < 0 || k >= CORE_MAX_TESTS || has(alarmed, k)) {
+        if (k < 0 || k >= CORE_MAX_TESTS) {
+            continue;
+        }
+        if (has(alarmed, k)) {               /* the clearing taken back, its evidence restarted */
+            s->shadow[j] = REAL_C(0.0);
+            s->exonerated &= ~bit(j);
             continue;
         }
         if (s->valid[k] && !has(s->exonerated, j)) {
