@@ -18,45 +18,24 @@ systems, robust (with exoneration), nominal and unlatched."""
 
 from __future__ import annotations
 
-import collections
 import copy
 import ctypes
-import functools
 import math
-import os
 import random
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from bench.loop import decoded_ticks
-from bench.scenarios import SYSTEM_NOISE
-from ecu_diag.calibration import DEFAULT, load_calibration
-from ecu_diag.com import Com, Tick
-from ecu_diag.ecu import Ecu
+from corelib import (CAL, COM_NAMES, DT, SIGNAL_MESSAGE, TIMEOUT, Runs, double_run, float_runs,
+                     float_summary, libraries as build_libraries, reports_once,
+                     same_diag_state, same_event_memory, same_tests, timeouts_invalidate)
 from ecu_diag.core.binding import Core, outputs_of
 from ecu_diag.isolation import candidates
 from ecu_diag.systems import create
-from plant_sim.publisher import Publisher
-from plant_sim.scenario import build
-from truckbus.dbc import load_database
 
-ROOT = Path(__file__).parent.parent
-DB = load_database()
-CAL = load_calibration()
-DT = CAL["com"]["tick_period"]
-TIMEOUT = CAL["com"]["timeout_ticks"]
-COM_NAMES = Com(DB, TIMEOUT).names
-SIGNAL_MESSAGE = {s.name: m.name for m in Com(DB, TIMEOUT).messages for s in m.signals}
 FAULTS = {"f_batt_sc": 0.5, "f_em_R": 0.5, "f_U_em_sens": 20.0, "f_pe": 0.5, "f_em_ki": 0.5}
-RUNS = ["fault_free", *FAULTS, "timeout"]
 # the timeout run: (message, first tick, ticks) of frames not sent
-DROPS = [("PLANT_BATTERY", 3600, TIMEOUT + 5), ("PLANT_DRIVER", 4400, TIMEOUT + 9)]
-TIMEOUT_TICKS = 6400                    # 80 s of the f_batt_sc run
-DOUBLE_RTOL = 1e-9                      # relative, and absolute near zero
-KEYS = ("r", "T", "T_over_J", "bound")
+RUNS = Runs(1, FAULTS, [("PLANT_BATTERY", 3600, TIMEOUT + 5), ("PLANT_DRIVER", 4400, TIMEOUT + 9)])
 # The float build, largest differences from the Python (double) measured over the 7 runs
 # and both calibrations, and what the test allows (about twice as much):
 ONSET_TICKS = 1                         # alarm onsets: 0 ticks apart in all 24
@@ -69,204 +48,53 @@ FLOAT_BOUND = {"T1": 0.0, "T2": 6e-5,   # robust: 0, 2.7e-5 N m,
                "T3": 3e-5, "T4": 1.5e-3}    # 1.5e-5 A, 6.6e-4 N m V (nominal: all 0)
 
 
-def _make(*args: str) -> None:
-    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
-    p = subprocess.run(["make", "--no-print-directory", "-s", *args], cwd=ROOT, env=env,
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stdout + p.stderr
-
-
-def _nominal_calibration(path: Path) -> Path:
-    """The shipped calibration with System 1 not robust (its spec tests, nu and J)."""
-    text = DEFAULT.read_text()
-    start, end = text.index("[system1]\n"), text.index("[system1.tests.T1]")
-    assert text[start:end].count("robust = true") == 1
-    path.write_text(text[:start] + text[start:end].replace("robust = true", "robust = false")
-                    + text[end:])
-    return path
-
-
 @pytest.fixture(scope="module")
 def libraries(tmp_path_factory) -> dict[str, tuple[dict, Path]]:
-    """Each calibration and the directory of its libraries: the shipped one's (make core),
-    the nominal one's generated and built in a temporary directory."""
-    _make("core")
-    tmp = tmp_path_factory.mktemp("nominal")
-    cal = _nominal_calibration(tmp / "calibration.toml")
-    p = subprocess.run([sys.executable, "-m", "ecu_diag.core.generate", "--calibration", str(cal),
-                        "--out", str(tmp / "generated")], cwd=ROOT, capture_output=True,
-                       text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    _make("core", f"CORE_GEN={tmp / 'generated'}", f"CORE_OUT={tmp / 'lib'}")
-    return {"robust": (CAL, ROOT / "out" / "core"), "nominal": (load_calibration(cal), tmp / "lib")}
-
-
-def _scenario(fault: str | None):
-    raw = {"cycle": "ftp75", "seed": 1, "duration_s": 120.0 if fault is None else 100.0,
-           "noise": SYSTEM_NOISE[1]}
-    if fault:
-        raw["faults"] = [{"name": fault, "start_s": 40.0, "magnitude": FAULTS[fault]}]
-    return build(fault or "fault free", raw)
-
-
-@functools.cache
-def _plant(fault: str | None):
-    return decoded_ticks(_scenario(fault))
-
-
-def _timeout_ticks() -> list[Tick]:
-    """The f_batt_sc run's frames as the plant sends them, with DROPS not sent, through
-    the Python Com, frame by frame."""
-    _, _, run = _plant("f_batt_sc")
-    pub = Publisher(DB, run.names, [c[:-len("_sens")] for c in run.names if c.endswith("_sens")])
-    com = Com(DB, TIMEOUT)
-    ticks = []
-    for k in range(TIMEOUT_TICKS):
-        missing = {m for m, first, n in DROPS if first <= k < first + n}
-        for m, frame in zip(COM_NAMES, pub.frames(k, k * DT, tuple(run.data[k]))):
-            if m not in missing:
-                ticks += com.receive(frame)
-    ticks += com.flush()
-    assert com.timeouts == len(DROPS)
-    return ticks
-
-
-@functools.cache
-def ticks_of(name: str) -> tuple[Tick, ...]:
-    if name == "timeout":
-        return tuple(_timeout_ticks())
-    return tuple(_plant(None if name == "fault_free" else name)[1])
-
-
-def _usable(t: Tick) -> frozenset[str]:
-    return frozenset(COM_NAMES) - t.timed_out         # as ecu.Ecu.diagnose
-
-
-def _both(cal: dict, core: Core, name: str):
-    """Each tick's Python and C outputs and states (Python after C: the same values)."""
-    py, c = create(1, cal, SIGNAL_MESSAGE, DT), core.system1()
-    ps, cs = py.init_state(), c.init_state()
-    for t in ticks_of(name):
-        usable = _usable(t)
-        yield t, py.step(ps, t.values, usable), c.step(cs, t.values, usable), ps, cs
-
-
-def _onsets(outputs: list) -> dict[int, int]:
-    """Each test's first alarm tick (alarms latch)."""
-    first: dict[int, int] = {}
-    for i, o in enumerate(outputs):
-        for k, t in enumerate(o.tests):
-            if t["alarm"]:
-                first.setdefault(k, i)
-    return first
+    return build_libraries(1, tmp_path_factory.mktemp("nominal"))
 
 
 def _same_state(ps: dict, cs, where: str) -> None:
-    d = cs.diag
-    n = len(ps["T"])
-    assert list(d.T[:n]) == ps["T"] and list(d.r[:n]) == ps["r"], where
-    assert list(d.bound[:n]) == ps["bound"] and list(d.valid[:n]) == ps["valid"], where
-    assert d.failed == ps["failed"] and d.gear == ps["gear"], where
-    assert (d.gear_cmd if d.has_gear_cmd else None) == ps["gear_cmd"], where
+    same_diag_state(ps, cs, where)
     for key in ("Uf_c", "Uf_s"):
         f = getattr(cs, key)
         assert (f.y if f.initialised else None) == ps[key], f"{where}: {key}"
 
 
 def test_the_generated_tests_read_what_the_python_tests_read(libraries):
-    """Names, fault masks, J and the messages each test needs (generated from the Python
-    system's needs) are the Python system's, for both calibrations."""
-    for cal, directory in libraries.values():
-        py = create(1, cal, SIGNAL_MESSAGE, DT)
-        for numeric in ("double", "float"):
-            c = Core(numeric, directory).system1()
-            assert (c.test_names, c.faults, c.masks, c.all_faults) == (
-                py.test_names, py.faults, py.masks, py.all_faults)
-            assert c.needs == py.needs and c.robust == py.robust and c.latch == py.latch
-            if numeric == "double":
-                assert c.J == py.J
+    same_tests(1, libraries)
 
 
 @pytest.mark.parametrize("calibration", ["robust", "nominal"])
-@pytest.mark.parametrize("run", RUNS)
+@pytest.mark.parametrize("run", RUNS.names)
 def test_the_double_build_gives_the_pythons_outputs_and_state(libraries, calibration, run):
     cal, directory = libraries[calibration]
-    core = Core("double", directory)
-    worst, outputs = 0.0, []
-    for t, p, c, ps, cs in _both(cal, core, run):
-        where = f"{run} {calibration}, tick {t.tick}"
-        assert (c.candidates, c.alarmed, c.gear) == (p.candidates, p.alarmed, p.gear), where
-        assert len(c.tests) == len(p.tests), where
-        for k, (ct, pt) in enumerate(zip(c.tests, p.tests)):
-            assert (ct["valid"], ct["alarm"]) == (pt["valid"], pt["alarm"]), f"{where}, test {k}"
-            for key in KEYS:
-                d = abs(ct[key] - pt[key])
-                worst = max(worst, d / abs(pt[key]) if pt[key] else d)
-                assert d <= DOUBLE_RTOL * max(abs(pt[key]), 1.0), (
-                    f"{where}, test {k} {key}: C {ct[key]!r}, Python {pt[key]!r}")
-        _same_state(ps, cs, where)
-        outputs.append(p)
+    steps, worst = double_run(1, cal, Core("double", directory), RUNS.ticks(run),
+                              f"{run} {calibration}", _same_state)
+    outputs = [p for p, _ in steps]
     print(f"\n{run} {calibration} double: largest difference {worst:.3g} relative")
     # what the run is for: the fault isolated at its end, no alarm without one
     py = create(1, cal, SIGNAL_MESSAGE, DT)
     fault = "f_batt_sc" if run == "timeout" else run
     assert outputs[-1].candidates == (0 if run == "fault_free" else 1 << py.faults.index(fault))
-    if run == "timeout":                          # a test reading a timed-out message is not valid
-        late = [(t, o) for t, o in zip(ticks_of(run), outputs) if t.timed_out]
-        assert {m for t, _ in late for m in t.timed_out} == {m for m, _, _ in DROPS}
-        assert all(not x["valid"] for t, o in late for x, needs in zip(o.tests, py.needs)
-                   if needs & t.timed_out)
+    if run == "timeout":
+        timeouts_invalidate(1, cal, RUNS, outputs)
 
 
 @pytest.mark.parametrize("calibration", ["robust", "nominal"])
 def test_the_float_build_gives_the_same_decisions(libraries, calibration):
     cal, directory = libraries[calibration]
-    core = Core("float", directory)
-    names = create(1, cal, SIGNAL_MESSAGE, DT).test_names
-    onset_diffs: collections.Counter = collections.Counter()
-    tj = [0.0, 0.0]
-    dr, db = dict.fromkeys(names, 0.0), dict.fromkeys(names, 0.0)
-    for run in RUNS:
-        py_out, c_out = [], []
-        for t, p, c, _, _ in _both(cal, core, run):
-            where = f"{run} {calibration}, tick {t.tick}"
-            assert (c.gear, c.candidates) == (p.gear, p.candidates), where
-            assert [x["valid"] for x in c.tests] == [x["valid"] for x in p.tests], where
-            for name, ct, pt in zip(names, c.tests, p.tests):
-                d = abs(ct["T_over_J"] - pt["T_over_J"])
-                if pt["T_over_J"] <= 1.0:
-                    tj[0] = max(tj[0], d)
-                else:
-                    tj[1] = max(tj[1], d / pt["T_over_J"])
-                dr[name] = max(dr[name], abs(ct["r"] - pt["r"]))
-                db[name] = max(db[name], abs(ct["bound"] - pt["bound"]))
-            py_out.append(p)
-            c_out.append(c)
-        assert c_out[-1].candidates == py_out[-1].candidates, run
-        po, co = _onsets(py_out), _onsets(c_out)
-        assert set(po) == set(co), run
-        for k in po:
-            onset_diffs[co[k] - po[k]] += 1
-            assert abs(co[k] - po[k]) <= ONSET_TICKS, f"{run}: {names[k]} C {co[k]}, Python {po[k]}"
-    print(f"\n{calibration} float: alarm onsets C - Python [ticks]: {dict(onset_diffs)}; "
-          f"|d(T/J)| {tj[0]:.3g} (T/J <= 1), {tj[1]:.3g} relative beyond; |dr| "
-          + ", ".join(f"{n} {v:.3g}" for n, v in dr.items()) + "; |d bound| "
-          + ", ".join(f"{n} {v:.3g}" for n, v in db.items()))
-    assert tj[0] <= FLOAT_TJ[0] and tj[1] <= FLOAT_TJ[1], tj
-    assert all(dr[n] <= FLOAT_R[n] for n in names), dr
-    assert all(db[n] <= FLOAT_BOUND[n] for n in names), db
+    m = float_runs(1, cal, Core("float", directory), RUNS, ONSET_TICKS)
+    print(float_summary(calibration, m) + "; |d bound| "
+          + ", ".join(f"{n} {v:.3g}" for n, v in m["dbound"].items()))
+    assert m["flips"] == 0                  # the same candidates, gears and valid flags on every tick
+    assert m["tj_small"] <= FLOAT_TJ[0] and m["tj_beyond"] <= FLOAT_TJ[1], m
+    assert all(m["dr"][n] <= FLOAT_R[n] for n in FLOAT_R), m["dr"]
+    assert all(m["dbound"][n] <= FLOAT_BOUND[n] for n in FLOAT_BOUND), m["dbound"]
 
 
 def test_the_report_call_hands_on_each_ticks_outputs_once(libraries):
-    cal, directory = libraries["robust"]
-    core = Core("double", directory)
-    reported = []
-    c = core.system1(report=reported.append)
-    state = c.init_state()
-    ticks = ticks_of("f_em_R")[3150:3300]              # the alarm and its isolation
-    returned = [c.step(state, t.values, _usable(t)) for t in ticks]
-    assert c.reports == len(ticks) and reported == returned
-    assert returned[0].candidates == 0 and returned[-1].candidates
+    returned = reports_once(1, libraries["robust"][1], RUNS.ticks("f_em_R")[3150:3300])
+    assert returned[0].candidates == 0 and returned[-1].candidates   # the alarm and its isolation
 
 
 @pytest.mark.parametrize("numeric", ["double", "float"])
@@ -379,13 +207,9 @@ def test_the_shared_step_equals_base_py_on_random_residuals(libraries, system, v
 
 
 def test_an_ecu_with_the_c_system_keeps_the_pythons_event_memory(libraries):
-    """CSystem1 in place of System1 (ecu.Ecu's diagnoser): the same DTCs, confirmed at the
-    same ticks."""
+    """CSystem1 in place of System1 (ecu.Ecu's diagnoser): the same frames out, the same
+    DTCs, confirmed at the same ticks."""
     cal, directory = libraries["robust"]
-    ecus = [Ecu(DB, cal, 1), Ecu(DB, cal, 1, diagnoser=Core("double", directory).system1())]
-    for t in ticks_of("f_em_R"):
-        assert ecus[0].diagnose(t) == ecus[1].diagnose(t), t.tick
-    python, c = (e.dem.summary(DT) for e in ecus)
-    assert c == python, c
+    python = same_event_memory(1, cal, directory, RUNS.ticks("f_em_R"))
     assert [(d["name"], [e["event"] for e in d["events"]]) for d in python] == [
         ("f_em_R", ["set", "confirmed"])], python

@@ -6,8 +6,9 @@
 return what the Python functions of the same name do (``crc8_sae_j1850(bytes)``,
 ``candidates(alarmed, masks, all_faults)``, ``Driveline``, ``ResidualFilter`` and
 ``Validity`` objects; ``com(timeout_ticks)`` an ``ecu_diag.com.Com`` over src/com.c;
-``system1()`` a diagnosis system with System1's ``init_state`` and ``step`` over
-src/system1.c and src/diagnosis.c), so a test holds the two side by side.
+``system1()``, ``system2()`` and ``system3()`` diagnosis systems with their Python
+systems' ``init_state`` and ``step`` over src/system1.c, src/system2.c, src/system3.c and
+src/diagnosis.c), so a test holds the two side by side.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ LIBRARIES = Path(__file__).resolve().parents[2] / "out" / "core"
 REALS = {"double": ctypes.c_double, "float": ctypes.c_float}
 
 
-class CoreNotBuilt(RuntimeError):
+class CoreNotBuilt(OSError):
     """The host library is missing; the message says how to build it."""
 
 
@@ -40,9 +41,12 @@ class ValidityOut(ctypes.Structure):
 
 class Core:
     """One host library of the core. Its CORE_CALIBRATION is read with the layout of the
-    shipped calibration, the one the committed generated files hold (generate --check)."""
+    shipped calibration, the one the committed generated files hold (generate --check), or
+    of ``calibration`` (a load_calibration result), the one the library was generated from
+    where that changes the layout (an array's generated size)."""
 
-    def __init__(self, numeric: str = "double", directory: Path = LIBRARIES):
+    def __init__(self, numeric: str = "double", directory: Path = LIBRARIES,
+                 calibration: dict | None = None):
         if numeric not in REALS:
             raise ValueError(f"numeric: expected one of {', '.join(REALS)}, got {numeric!r}")
         path = Path(directory) / f"libcore_{numeric}.so"
@@ -53,7 +57,7 @@ class Core:
         real = self.real = REALS[numeric]
         u8, u32, i32, size = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_int32, ctypes.c_size_t
         db = load_database()
-        layout, _ = build(load_calibration(), db)
+        layout, _ = build(load_calibration() if calibration is None else calibration, db)
         self.types: dict[str, type] = {}      # every generated struct type by its C name
         self.calibration = ctypes_type(layout, real, self.types).in_dll(lib, "CORE_CALIBRATION")
         dl, rf, val = (ctypes.POINTER(self.types[n]) for n in
@@ -64,14 +68,15 @@ class Core:
         tick_p, com_p, text = (ctypes.POINTER(self.com_tick_t), ctypes.POINTER(self.com_t),
                                ctypes.c_char_p)
         (self.diag_state_t, self.diag_filter_t, self.diag_residuals_t, self.diag_outputs_t,
-         self.system1_state_t) = _diag_types(real, {m: _dim(layout, m) for m in (
-             "CORE_MAX_TESTS", "CORE_MAX_RESIDUALS", "CORE_MAX_EXONERATIONS")})
+         self.system1_state_t, self.system2_state_t, self.system3_state_t) = _diag_types(
+            real, {m: _dim(layout, m) for m in (
+                "CORE_MAX_TESTS", "CORE_MAX_RESIDUALS", "CORE_MAX_EXONERATIONS")})
         self.diag_report_t = ctypes.CFUNCTYPE(None, ctypes.c_void_p,
                                               ctypes.POINTER(self.diag_outputs_t))
         cal_p, system_p = (ctypes.POINTER(self.types[n]) for n in ("core_calibration_t", "core_system_t"))
-        dstate_p, filter_p, res_p, out_p, s1_p = (ctypes.POINTER(t) for t in (
+        dstate_p, filter_p, res_p, out_p, s1_p, s2_p, s3_p = (ctypes.POINTER(t) for t in (
             self.diag_state_t, self.diag_filter_t, self.diag_residuals_t, self.diag_outputs_t,
-            self.system1_state_t))
+            self.system1_state_t, self.system2_state_t, self.system3_state_t))
         reals = ctypes.POINTER(real)
         signatures = {
             "e2e_crc8_sae_j1850": (u8, [ctypes.POINTER(u8), size]),
@@ -107,6 +112,14 @@ class Core:
             "system1_init": (None, [s1_p]),
             "system1_residuals": (None, [cal_p, s1_p, reals, res_p]),
             "system1_step": (None, [cal_p, s1_p, reals, u32, out_p, self.diag_report_t,
+                                    ctypes.c_void_p]),
+            "system2_init": (None, [s2_p]),
+            "system2_residuals": (None, [cal_p, s2_p, reals, u32, res_p]),
+            "system2_step": (None, [cal_p, s2_p, reals, u32, out_p, self.diag_report_t,
+                                    ctypes.c_void_p]),
+            "system3_init": (None, [s3_p]),
+            "system3_residuals": (None, [cal_p, s3_p, reals, u32, res_p]),
+            "system3_step": (None, [cal_p, s3_p, reals, u32, out_p, self.diag_report_t,
                                     ctypes.c_void_p]),
         }
         for name, (restype, argtypes) in signatures.items():
@@ -168,6 +181,14 @@ class Core:
         calibration; ``report(outputs)``, when given, is called from the C's reporting
         call on every step."""
         return CSystem1(self, report)
+
+    def system2(self, report=None) -> CSystem2:
+        """ecu_diag.systems.system2.System2 over src/system2.c, as system1()."""
+        return CSystem2(self, report)
+
+    def system3(self, report=None) -> CSystem3:
+        """ecu_diag.systems.system3.System3 over src/system3.c, as system1()."""
+        return CSystem3(self, report)
 
 
 class Driveline:
@@ -321,8 +342,9 @@ def _dim(layout: Struct, macro: str) -> int:
 
 
 def _diag_types(real, n: dict[str, int]) -> tuple[type, ...]:
-    """diag_state_t, diag_filter_t, diag_residuals_t, diag_outputs_t (include/diagnosis.h)
-    and system1_state_t (include/system1.h), of the generated sizes."""
+    """diag_state_t, diag_filter_t, diag_residuals_t, diag_outputs_t (include/diagnosis.h),
+    system1_state_t, system2_state_t and system3_state_t (include/system1.h, system2.h,
+    system3.h), of the generated sizes."""
     b, i32, u32 = ctypes.c_bool, ctypes.c_int32, ctypes.c_uint32
     tests, residuals, ex = n["CORE_MAX_TESTS"], n["CORE_MAX_RESIDUALS"], n["CORE_MAX_EXONERATIONS"]
 
@@ -349,7 +371,24 @@ def _diag_types(real, n: dict[str, int]) -> tuple[type, ...]:
     class System1State(ctypes.Structure):
         _fields_ = [("diag", DiagState), ("Uf_c", DiagFilter), ("Uf_s", DiagFilter)]
 
-    return DiagState, DiagFilter, DiagResiduals, DiagOutputs, System1State
+    class Speed(ctypes.Structure):
+        _fields_ = [("started", b), ("w_in", real), ("w_lp", real)]
+
+    class System2State(ctypes.Structure):
+        _fields_ = [("diag", DiagState), ("Uf_c", DiagFilter), ("Uf_s", DiagFilter),
+                    ("x3", real * 2), ("x4", real * 2), ("engaged", i32), ("w", Speed),
+                    ("fuel", real), ("x_mass", real * 2), ("B3", real * 2), ("B4", real * 2)]
+
+    class System3State(ctypes.Structure):
+        _fields_ = [("diag", DiagState), ("Uf", DiagFilter), ("x3", real * 2),
+                    ("x4", (real * 2) * 4), ("x5", real * 2), ("x6", real * 2), ("x7", real * 2),
+                    ("w", Speed), ("we6", Speed), ("we7", Speed), ("i5", Speed),
+                    ("has_soc", b), ("soc_lp", real), ("engaged", i32), ("posed", b),
+                    ("fuel", real), ("x_mass", real * 2), ("B3", real * 2), ("B5", real * 2),
+                    ("B7", real * 2), ("x6w", real * 2), ("x6i", real * 2)]
+
+    return (DiagState, DiagFilter, DiagResiduals, DiagOutputs, System1State, System2State,
+            System3State)
 
 
 def outputs_of(out) -> Outputs:
@@ -359,19 +398,23 @@ def outputs_of(out) -> Outputs:
     return Outputs(tests, out.candidates, out.alarmed, out.gear)
 
 
-class CSystem1:
-    """ecu_diag.systems.system1.System1's ``init_state`` and ``step(state, x, usable)``
-    over src/system1.c: the state is a system1_state_t, x the tick's values by name, usable
-    the names of the messages not timed out; step returns the same Outputs (floats of the
-    library's real_t). Also the attributes the ECU reads of a system: ``faults``,
+class CSystem:
+    """A diagnosis system's ``init_state`` and ``step(state, x, usable)`` over
+    src/system<number>.c (CSystem1: ecu_diag.systems.system1.System1's over src/system1.c,
+    CSystem2 and CSystem3 alike): the state is a system<number>_state_t, x the tick's
+    values by name, usable the names of the messages not timed out; step returns the same
+    Outputs (floats of the library's real_t). Also the attributes the ECU reads of a system: ``faults``,
     ``masks``, ``test_names``, ``n_tests``, ``all_faults``, ``J``, ``robust``."""
 
-    number = 1
+    number = 0
 
     def __init__(self, core: Core, report=None):
         self.core, self.lib = core, core.lib
         self.cal = ctypes.byref(core.calibration)
-        sc = core.calibration.system1.common
+        sc = getattr(core.calibration, f"system{self.number}").common
+        self._state_t = getattr(core, f"system{self.number}_state_t")
+        self._init = getattr(core.lib, f"system{self.number}_init")
+        self._step = getattr(core.lib, f"system{self.number}_step")
         self.faults = [sc.faults[i].decode() for i in range(sc.n_faults)]
         self.n_tests = sc.n_tests
         self.test_names = [sc.tests[k].name.decode() for k in range(sc.n_tests)]
@@ -395,8 +438,8 @@ class CSystem1:
             self._user_report(outputs_of(out.contents))
 
     def init_state(self):
-        state = self.core.system1_state_t()
-        self.lib.system1_init(ctypes.byref(state))
+        state = self._state_t()
+        self._init(ctypes.byref(state))
         return state
 
     def usable_mask(self, usable) -> int:
@@ -404,6 +447,18 @@ class CSystem1:
 
     def step(self, state, x: dict[str, float], usable) -> Outputs:
         values = self._real_values(*(x[name] for name in self._values))
-        self.lib.system1_step(self.cal, ctypes.byref(state), values, self.usable_mask(usable),
-                              ctypes.byref(self._out), self._report, None)
+        self._step(self.cal, ctypes.byref(state), values, self.usable_mask(usable),
+                   ctypes.byref(self._out), self._report, None)
         return outputs_of(self._out)
+
+
+class CSystem1(CSystem):
+    number = 1
+
+
+class CSystem2(CSystem):
+    number = 2
+
+
+class CSystem3(CSystem):
+    number = 3

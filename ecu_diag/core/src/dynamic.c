@@ -1,0 +1,62 @@
+/* The dynamic tests' helpers: ecu_diag/systems/base.py, operation for operation. */
+#include "dynamic.h"
+
+#include "driveline.h"
+
+void dyn_speed_init(dyn_speed_t *f)
+{
+    f->started = false;
+    f->w_in = REAL_C(0.0);
+    f->w_lp = REAL_C(0.0);
+}
+
+void dyn_zero(real_t x[2])
+{
+    x[0] = REAL_C(0.0);
+    x[1] = REAL_C(0.0);
+}
+
+void dyn_speed_filters(const core_dynamic_t *dy, dyn_speed_t *f, real_t w)
+{
+    if (!f->started) {
+        f->started = true;
+        f->w_lp = w;
+        f->w_in = w;
+    }
+    f->w_in += dy->a_in * (w - f->w_in);
+    f->w_lp += dy->a_lp * (w - f->w_lp);
+}
+
+uint32_t dyn_needs(const core_system_t *sys, int32_t first, int32_t last)
+{
+    uint32_t needs = 0U;
+    for (int32_t k = 0; k < sys->n_tests && k < CORE_MAX_TESTS; k++) {
+        const int32_t i = sys->tests[k].residual;
+        if (i >= first && i <= last) {
+            needs |= sys->tests[k].needs;
+        }
+    }
+    return needs;
+}
+
+real_t dyn_road_bound(const core_calibration_t *cal, const core_residual_filter_t *rf,
+                      real_t x_mass[2], bool start, real_t m, const dyn_speed_t *w)
+{
+    const core_driveline_t *dl = &cal->derived.driveline;
+    const core_model_bounds_t *d = &cal->model.bounds;
+    if (start) {
+        driveline_residual_filter_init(rf, x_mass, dl->c_mass, w->w_lp, REAL_C(0.0));
+    }
+    const real_t a_w = driveline_residual_filter_step(rf, x_mass, dl->c_mass, REAL_C(0.0),
+                                                      w->w_in);
+    return driveline_road_bound(dl, m, d->m, d->C_r, d->grade) + d->m * m * core_fabs(a_w);
+}
+
+real_t dyn_filtered_bound(const core_residual_filter_t *rf, real_t x[2], bool start,
+                          real_t bound)
+{
+    if (start) {
+        driveline_residual_filter_init(rf, x, REAL_C(0.0), REAL_C(0.0), bound);
+    }
+    return driveline_residual_filter_step(rf, x, REAL_C(0.0), bound, REAL_C(0.0));
+}

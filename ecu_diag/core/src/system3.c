@@ -1,0 +1,361 @@
+/* Diagnosis system 3: ecu_diag/systems/system3.py (and the dynamic tests' helpers of
+ * systems/base.py), operation for operation. */
+#include "system3.h"
+
+#include "driveline.h"
+#include "dynamic.h"
+#include "truck_model.h"
+
+/* the residuals' order, System3.reads' */
+enum { T1 = 0, T2, T3, T4, T5, T6, T7, N_RESIDUALS };
+
+/* the generated residual arrays hold System 3's (a negative size does not compile) */
+typedef char system3_residuals_fit[CORE_MAX_RESIDUALS >= N_RESIDUALS ? 1 : -1];
+
+/* the values of a tick its bounds and fault effect use (the Python's s["model"], s["dyn"]) */
+typedef struct {
+    real_t w_em;
+    real_t Uf;
+    real_t I_em2;
+    real_t I_b2;
+    real_t U_oc;
+    bool dyn;
+    bool start;
+    real_t u_gb;
+    real_t m;
+    real_t T_em3;
+    real_t T_em5;
+    real_t I_b7;
+    real_t U_b7;
+    real_t Uf_div;
+    real_t a;
+    real_t to_gb;
+} model_t;
+
+void system3_init(system3_state_t *s)
+{
+    diag_init(&s->diag);
+    s->Uf = (diag_filter_t){false, REAL_C(0.0)};
+    dyn_zero(s->x3);
+    for (int32_t j = 0; j < 4; j++) {
+        dyn_zero(s->x4[j]);
+    }
+    dyn_zero(s->x5);
+    dyn_zero(s->x6);
+    dyn_zero(s->x7);
+    dyn_speed_init(&s->w);
+    dyn_speed_init(&s->we6);
+    dyn_speed_init(&s->we7);
+    dyn_speed_init(&s->i5);
+    s->has_soc = false;
+    s->soc_lp = REAL_C(0.0);
+    s->engaged = 0;
+    s->posed = false;
+    s->fuel = REAL_C(0.0);
+    dyn_zero(s->x_mass);
+    dyn_zero(s->B3);
+    dyn_zero(s->B5);
+    dyn_zero(s->B7);
+    dyn_zero(s->x6w);
+    dyn_zero(s->x6i);
+}
+
+/* x / y, 0 where y is 0 (the divisors are positive calibration constants or guarded) */
+static real_t divide(real_t x, real_t y)
+{
+    return y != REAL_C(0.0) ? x / y : REAL_C(0.0);
+}
+
+static real_t max_of(real_t a, real_t b)
+{
+    return b > a ? b : a;                  /* Python's max(a, b) */
+}
+
+static real_t min_of(real_t a, real_t b)
+{
+    return b < a ? b : a;                  /* Python's min(a, b) */
+}
+
+/* whether a test of residual i is enabled */
+static bool has_test(const core_system_t *sys, int32_t i)
+{
+    for (int32_t k = 0; k < sys->n_tests && k < CORE_MAX_TESTS; k++) {
+        if (sys->tests[k].residual == i) {
+            return true;
+        }
+    }
+    return false;
+}
+
+/* System3._t2: T2's residual [V] and its battery current [A] */
+static real_t t2(const core_model_t *md, real_t U_oc, real_t I_em, real_t Uf, real_t Ub,
+                 real_t *I_b_out)
+{
+    const real_t n = (real_t)md->n_cells;
+    real_t I_b = divide(I_em * core_fabs(Uf), max_of(md->U_batt_min, Ub));
+    I_b = max_of(-md->I_batt_max, min_of(md->I_batt_max, I_b));
+    if (I_b_out != NULL) {
+        *I_b_out = I_b;
+    }
+    return n * U_oc - n * md->R_i * I_b - Ub;
+}
+
+/* System3.bounds */
+static void bounds(const core_calibration_t *cal, system3_state_t *s,
+                   const real_t x[COM_N_VALUES], const model_t *m, bool t7, real_t b[N_RESIDUALS])
+{
+    const core_model_t *md = &cal->model;
+    const core_model_bounds_t *d = &md->bounds;
+    const core_driveline_t *dl = &cal->derived.driveline;
+    const core_residual_filter_t *rf = &cal->system3.dynamic.rf;
+    const real_t R = md->R_em, k_a = md->k_a, k_i = md->k_i;
+    const real_t R_pack = cal->derived.R_pack;
+    const real_t d_R = d->R_em, d_ka = d->k_a, d_ki = d->k_i, d_Ri = d->R_i;
+    const real_t dI_em = divide(core_fabs(m->I_em2) * d_R
+                                + divide(k_a * core_fabs(m->w_em) * d_ka, R), REAL_C(1.0) - d_R);
+    const real_t dI_b = divide(dI_em * core_fabs(m->Uf), max_of(md->U_batt_min, x[COM_V_U_BATT_B]));
+    for (int32_t i = 0; i < N_RESIDUALS; i++) {
+        b[i] = REAL_C(0.0);
+    }
+    b[T2] = R_pack * ((REAL_C(1.0) + d_Ri) * dI_b + d_Ri * core_fabs(m->I_b2));
+    if (!m->dyn) {
+        return;
+    }
+    /* T6's speed from the EM off the truck's: c1 w + c2 I_em at most (System3.__init__) */
+    const real_t c1 = divide(d_ka, REAL_C(1.0) - d_ka);
+    const real_t c2 = divide(divide(R, k_a) * (divide(REAL_C(1.0) + d_R, REAL_C(1.0) - d_Ri)
+                                               - REAL_C(1.0)), REAL_C(1.0) - d_ka);
+    const real_t road = dyn_road_bound(cal, rf, s->x_mass, m->start, m->m, &s->w);
+    const real_t to_b = divide(m->u_gb, dl->eta);
+    const real_t e3 = truck_model_em_torque_bound(m->T_em3, m->w_em, k_i, k_a, R, d_R, d_ki, d_ka);
+    const real_t e5 = core_fabs(m->T_em5)
+                      * (d_ki + divide((REAL_C(1.0) + d_ki) * d_Ri, REAL_C(1.0) - d_Ri));
+    const real_t e7 = divide(truck_model_power_balance_bound(m->I_b7, m->U_b7, k_i, R_pack, d_ki,
+                                                             d_Ri), m->Uf_div);
+    b[T3] = road + dyn_filtered_bound(rf, s->B3, m->start, to_b * e3);
+    const real_t b5 = road + dyn_filtered_bound(rf, s->B5, m->start, to_b * e5);
+    if (m->start) {
+        driveline_residual_filter_init(rf, s->x6w, m->a, s->we6.w_lp * m->to_gb, REAL_C(0.0));
+        driveline_residual_filter_init(rf, s->x6i, m->a, s->i5.w_lp * m->to_gb, REAL_C(0.0));
+    }
+    const real_t aw = driveline_residual_filter_step(rf, s->x6w, m->a, REAL_C(0.0),
+                                                     s->we6.w_in * m->to_gb);
+    const real_t ai = driveline_residual_filter_step(rf, s->x6i, m->a, REAL_C(0.0),
+                                                     s->i5.w_in * m->to_gb);
+    b[T4] = road;
+    b[T5] = b5;
+    b[T6] = b5 + c1 * core_fabs(aw) + c2 * core_fabs(ai);
+    b[T7] = t7 ? road + dyn_filtered_bound(rf, s->B7, m->start, to_b * e7) : REAL_C(0.0);
+}
+
+/* System3.fault_effect: T2 with size V more on U_batt_sens_b, less T2 as it is */
+static real_t fault_effect(const core_calibration_t *cal, const core_exoneration_t *e,
+                           const model_t *m, const real_t x[COM_N_VALUES])
+{
+    const real_t Ub = x[COM_V_U_BATT_B];
+    return t2(&cal->model, m->U_oc, m->I_em2, m->Uf, Ub + e->size, NULL)
+           - t2(&cal->model, m->U_oc, m->I_em2, m->Uf, Ub, NULL);
+}
+
+/* (4.2)'s b with the tick's gear, mass and brake (System3.residuals' b) */
+typedef struct {
+    const core_driveline_t *dl;
+    int32_t gear;
+    real_t m;
+    real_t brake;
+} b_args_t;
+
+static real_t b_of(const b_args_t *p, real_t T_em, real_t wg, real_t wi, real_t Ti)
+{
+    return driveline_b(p->dl, p->gear, p->m, wg, wi, Ti, T_em, p->brake);
+}
+
+void system3_residuals(const core_calibration_t *cal, system3_state_t *s,
+                       const real_t values[COM_N_VALUES], uint32_t usable, diag_residuals_t *res)
+{
+    const core_model_t *md = &cal->model;
+    const core_system3_t *s3 = &cal->system3;
+    const core_dynamic_t *dy = &s3->dynamic;
+    const core_driveline_t *dl = &cal->derived.driveline;
+    const core_system_t *sys = &s3->common;
+    const real_t *x = values;
+    const real_t k_i = md->k_i, k_a = md->k_a, R = md->R_em, R_i = md->R_i;
+    const real_t n = (real_t)md->n_cells;
+    const real_t R_pack = cal->derived.R_pack;
+    const int32_t n_table = md->n_soc_table < md->n_U_oc_table ? md->n_soc_table
+                                                               : md->n_U_oc_table;
+    const int32_t n_gears = md->n_ratios < CORE_LEN_MODEL_RATIOS ? md->n_ratios
+                                                                 : CORE_LEN_MODEL_RATIOS;
+    const bool t7 = has_test(sys, T7);
+    const uint32_t dynamic_needs = dyn_needs(sys, T3, T7);
+    const real_t C_batt = md->C_batt * REAL_C(3600.0);                 /* [A s] */
+    const real_t disc_noise = divide(s3->root_disc_sigmas * s3->U_batt_sens_sigma, R_i * R);
+
+    const real_t Uf = diag_voltage_filter(&s->Uf, cal->derived.aU, x[COM_V_U_EM_CONTROL]);
+    if (!s->has_soc) {
+        s->has_soc = true;
+        s->soc_lp = x[COM_V_SOC_EST];
+    }
+    s->soc_lp += s3->a_soc * (x[COM_V_SOC_EST] - s->soc_lp);
+    dyn_speed_filters(dy, &s->w, x[COM_V_W_GB]);
+    const int32_t gear = diag_sampled_gear(&s->diag, x[COM_V_GEAR], md->n_ratios);
+    const bool in_gear = 1 <= gear && gear <= md->n_ratios;
+    model_t m;
+    m.u_gb = (in_gear && gear <= n_gears) ? md->ratios[gear - 1] : REAL_C(0.0);
+    const real_t u_gb = m.u_gb;
+    const real_t w_gb = x[COM_V_W_GB];
+    m.w_em = md->u_em * u_gb * w_gb;
+    m.U_oc = truck_model_interp(x[COM_V_SOC_EST], md->soc_table, md->U_oc_table, n_table);
+    const real_t U_oc = m.U_oc;
+    const real_t Ua = x[COM_V_U_BATT_A], Ub = x[COM_V_U_BATT_B];
+    const bool engaged = in_gear && x[COM_V_CLUTCH] >= REAL_C(0.5) && (dynamic_needs & ~usable) == 0U;
+    const driveline_validity_t v = driveline_validity_step(&dy->validity, s->engaged, engaged);
+    s->engaged = v.engaged;
+    /* T4: (4.8) posed when no discriminant h^2 +- P is within its noise of zero */
+    const real_t P = divide(divide(U_oc - divide(Ua, n), R_i) * Ua, R);
+    const real_t h = divide(m.w_em * k_a, REAL_C(2.0) * R);
+    const real_t disc_min = disc_noise * core_fabs(U_oc - divide(REAL_C(2.0) * Ua, n));
+    const bool ok4 = v.valid && core_fabs(h * h + P) >= disc_min
+                     && core_fabs(h * h - P) >= disc_min;
+    const bool start4 = ok4 && !s->posed;
+    s->posed = ok4;
+    const bool uf_ok = core_fabs(Uf) >= dy->U_filt_min;
+
+    /* the EM shaft speeds of T6 and T7 */
+    m.Uf_div = uf_ok ? core_fabs(Uf) : REAL_C(1.0);
+    const real_t I_b = divide(n * U_oc - Ub, n * R_i);              /* from U_batt_sens_b */
+    const real_t I_em5 = divide(I_b * Ub, m.Uf_div);
+    const real_t we6 = divide(Uf - I_em5 * R, k_a);
+    dyn_speed_filters(dy, &s->we6, we6);
+    if (sys->robust) {
+        dyn_speed_filters(dy, &s->i5, I_em5);
+    }
+    m.I_b7 = REAL_C(0.0);
+    m.U_b7 = REAL_C(0.0);
+    real_t I_em7 = REAL_C(0.0), we7 = REAL_C(0.0);
+    if (t7) {
+        /* dSoC/dt = (SoC - SoC_lp) / tau, the derivative of 1/(tau p + 1) */
+        m.I_b7 = divide(-C_batt * (x[COM_V_SOC_EST] - s->soc_lp), s3->soc_derivative_tau_s);
+        m.U_b7 = max_of(md->U_batt_min, n * U_oc - R_pack * m.I_b7);
+        I_em7 = divide(m.I_b7 * m.U_b7, m.Uf_div);
+        we7 = divide(Uf - I_em7 * R, k_a);
+        dyn_speed_filters(dy, &s->we7, we7);
+    }
+
+    res->r[T1] = Ua - Ub;
+    m.Uf = Uf;
+    m.I_em2 = divide(Uf - m.w_em * k_a, R);
+    res->r[T2] = t2(md, U_oc, m.I_em2, Uf, Ub, &m.I_b2);
+    res->r[T3] = REAL_C(0.0);
+    res->r[T4] = REAL_C(0.0);
+    res->r[T5] = REAL_C(0.0);
+    res->r[T6] = REAL_C(0.0);
+    res->r[T7] = REAL_C(0.0);
+    m.dyn = false;
+    m.start = v.start;
+    m.m = REAL_C(0.0);
+    m.T_em3 = REAL_C(0.0);
+    m.T_em5 = REAL_C(0.0);
+    m.a = REAL_C(0.0);
+    m.to_gb = REAL_C(0.0);
+    if (v.valid) {
+        s->fuel += driveline_fuel_rate(dl, x[COM_V_ICE_CONTROLLER], u_gb * w_gb)
+                   * cal->com.tick_period;
+        m.m = dl->m0 - s->fuel;
+        const real_t a = driveline_a(dl, gear, m.m);
+        const real_t to_gb = divide(REAL_C(1.0), md->u_em * u_gb);
+        const real_t w6 = we6 * to_gb;                               /* w_gb from the EM */
+        const real_t w_ice = u_gb * w_gb;
+        const real_t T_ice = driveline_T_ice(dl, x[COM_V_ICE_CONTROLLER], w_ice);
+        const b_args_t p = {dl, gear, m.m, x[COM_V_T_BRAKE_CONTROL]};
+        m.T_em3 = divide(k_i * (Uf - m.w_em * k_a), R);                /* (2.3) */
+        const real_t b3 = b_of(&p, m.T_em3, w_gb, w_ice, T_ice);
+        const real_t b5 = b_of(&p, k_i * I_em5, w_gb, w_ice, T_ice);
+        const real_t T_ice6 = driveline_T_ice(dl, x[COM_V_ICE_CONTROLLER], u_gb * w6);
+        const real_t b6 = b_of(&p, k_i * I_em5, w6, u_gb * w6, T_ice6);
+        if (v.start) {
+            driveline_residual_filter_init(&dy->rf, s->x3, a, s->w.w_lp, b3);
+            driveline_residual_filter_init(&dy->rf, s->x5, a, s->w.w_lp, b5);
+            driveline_residual_filter_init(&dy->rf, s->x6, a, s->we6.w_lp * to_gb, b6);
+        }
+        res->r[T3] = driveline_residual_filter_step(&dy->rf, s->x3, a, b3, s->w.w_in);
+        if (ok4) {
+            /* the four roots of (4.8), each filtered, the smallest real one chosen */
+            static const int32_t S1[4] = {1, 1, -1, -1};
+            static const int32_t S2[4] = {1, -1, 1, -1};
+            bool have = false;
+            real_t best = REAL_C(0.0);
+            for (int32_t j = 0; j < 4; j++) {
+                const real_t disc = h * h + (S2[j] > 0 ? P : -P);
+                if (disc > REAL_C(0.0)) {                  /* a complex root is not valid */
+                    const real_t root = core_sqrt(disc);
+                    const real_t bj = b_of(&p, k_i * (-h + (S1[j] > 0 ? root : -root)), w_gb,
+                                           w_ice, T_ice);
+                    if (start4) {
+                        driveline_residual_filter_init(&dy->rf, s->x4[j], a, s->w.w_lp, bj);
+                    }
+                    const real_t rj = driveline_residual_filter_step(&dy->rf, s->x4[j], a, bj,
+                                                                     s->w.w_in);
+                    if (!have || core_fabs(rj) < core_fabs(best)) {
+                        best = rj;
+                        have = true;
+                    }
+                }
+            }
+            res->r[T4] = best;      /* no real root (h = P = 0 on the noise's edge): 0 */
+        }
+        res->r[T5] = driveline_residual_filter_step(&dy->rf, s->x5, a, b5, s->w.w_in);
+        res->r[T6] = driveline_residual_filter_step(&dy->rf, s->x6, a, b6, s->we6.w_in * to_gb);
+        if (t7) {
+            const real_t w7 = we7 * to_gb;
+            const real_t b7 = b_of(&p, k_i * I_em7, w7, u_gb * w7,
+                                   driveline_T_ice(dl, x[COM_V_ICE_CONTROLLER], u_gb * w7));
+            if (v.start) {
+                driveline_residual_filter_init(&dy->rf, s->x7, a, s->we7.w_lp * to_gb, b7);
+            }
+            res->r[T7] = driveline_residual_filter_step(&dy->rf, s->x7, a, b7,
+                                                        s->we7.w_in * to_gb);
+        }
+        m.T_em5 = k_i * I_em5;
+        m.a = a;
+        m.to_gb = to_gb;
+        m.dyn = true;
+    }
+    res->valid[T1] = true;
+    res->valid[T2] = v.valid;
+    res->valid[T3] = v.update;
+    res->valid[T4] = v.update && ok4;
+    res->valid[T5] = v.update && uf_ok;
+    res->valid[T6] = v.update && uf_ok;
+    res->valid[T7] = v.update && uf_ok && t7;
+
+    real_t b[N_RESIDUALS] = {REAL_C(0.0), REAL_C(0.0), REAL_C(0.0), REAL_C(0.0), REAL_C(0.0),
+                             REAL_C(0.0), REAL_C(0.0)};
+    if (sys->robust) {
+        bounds(cal, s, x, &m, t7, b);
+    }
+    for (int32_t i = 0; i < N_RESIDUALS; i++) {
+        res->bound[i] = b[i];
+    }
+    for (int32_t i = N_RESIDUALS; i < CORE_MAX_RESIDUALS; i++) {
+        res->r[i] = REAL_C(0.0);                /* the generated arrays' rest, if any */
+        res->valid[i] = false;
+        res->bound[i] = REAL_C(0.0);
+    }
+    for (int32_t j = 0; j < CORE_MAX_EXONERATIONS; j++) {
+        res->effect[j] = j < sys->n_exoneration ? fault_effect(cal, &sys->exoneration[j], &m, x)
+                                                : REAL_C(0.0);
+    }
+}
+
+void system3_step(const core_calibration_t *cal, system3_state_t *s,
+                  const real_t values[COM_N_VALUES], uint32_t usable, diag_outputs_t *out,
+                  diag_report_t report, void *ctx)
+{
+    diag_residuals_t res;
+    system3_residuals(cal, s, values, usable, &res);
+    diag_step(&cal->system3.common, &s->diag, &res, usable, out);
+    if (report != NULL) {
+        report(ctx, out);
+    }
+}

@@ -1,0 +1,115 @@
+"""Diagnosis System 2 in C (src/system2.c over src/diagnosis.c, through binding.CSystem2)
+against ecu_diag.systems.system2.System2, tick for tick, on the decoded ticks of short
+plant runs with System 2's noise (bench.scenarios.SYSTEM_NOISE): fault-free FTP75 for
+120 s, and each of System 2's faults from 40 s in 100 s runs, and the f_batt_sc run's
+frames through the Python Com with PLANT_BATTERY and then PLANT_DRIVER missing past the
+timeout while the dynamic tests are valid; with the shipped calibration (robust, with
+exoneration) and with it made nominal (``robust = false``, a library built from its own
+generated files).
+
+The double build gives the Python's every residual, bound, T and T/J within 1e-9 relative
+(1e-9 absolute near zero; measured: equal, bit for bit), the same valid flags, alarms,
+candidates and gears, and the same state after every tick (the filters, the residual
+filters' states, the engaged counter, the fuel used). The float build gives the same
+candidates at the end of every run and alarm onsets within ONSET_TICKS of the Python's,
+with T/J within FLOAT_TJ (measured, in the comments)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from corelib import (DT, SIGNAL_MESSAGE, TIMEOUT, Runs, double_run, float_runs,
+                     float_summary, libraries as build_libraries, reports_once,
+                     same_diag_state, same_event_memory, same_tests, timeouts_invalidate)
+from ecu_diag.core.binding import Core
+from ecu_diag.isolation import candidates
+from ecu_diag.systems import create
+
+FAULTS = {"f_em_ki": 0.5, "f_em_R": 0.5, "f_pe": 0.5, "f_batt_sc": 0.5, "f_U_em_sens": 20.0}
+# the timeout run: (message, first tick, ticks) of frames not sent
+RUNS = Runs(2, FAULTS, [("PLANT_BATTERY", 4000, TIMEOUT + 5), ("PLANT_DRIVER", 6100, TIMEOUT + 9)])
+# The float build, largest differences from the Python (double) measured over the 7 runs
+# and both calibrations, and what the test allows:
+ONSET_TICKS = 1                         # alarm onsets (see the float test's print)
+# |d(T/J)| while T/J <= 1 (absolute) and beyond (relative): measured 3.0e-6 and 3.1e-5
+# (robust), 7.2e-3 and 6.6e-3 (nominal: T3's and T4's residuals are differences of terms
+# of thousands of N m, their nu a few N m)
+FLOAT_TJ = {"robust": (1e-5, 1e-4), "nominal": (1.5e-2, 1.5e-2)}
+# the candidates each run ends with (the Python's, measured; the timeout run: f_batt_sc's):
+# the fault alone, but where the robust tests, which absorb model.bounds, are not
+# sensitive enough in 60 s of fault: f_em_ki at 0.5 alarms none of them, f_pe and
+# f_batt_sc at 0.5 only T1 and T2 (nominal: isolated at 47.7, 42.2 and 47.0 s)
+ENDS = {("robust", "f_em_ki"): (), ("robust", "f_pe"): ("f_pe", "f_U_em_sens"),
+        ("robust", "f_batt_sc"): ("f_em_R", "f_batt_sc")}
+
+
+@pytest.fixture(scope="module")
+def libraries(tmp_path_factory) -> dict[str, tuple[dict, Path]]:
+    return build_libraries(2, tmp_path_factory.mktemp("nominal2"))
+
+
+def _expected(py, calibration: str, run: str) -> int:
+    if run == "fault_free":
+        return 0
+    fault = "f_batt_sc" if run == "timeout" else run
+    return sum(1 << py.faults.index(f) for f in ENDS.get((calibration, fault), (fault,)))
+
+
+def _same_state(ps: dict, cs, where: str) -> None:
+    same_diag_state(ps, cs, where)
+    for key in ("Uf_c", "Uf_s"):
+        f = getattr(cs, key)
+        assert (f.y if f.initialised else None) == ps[key], f"{where}: {key}"
+    for key in ("x3", "x4", "x_mass", "B3", "B4"):
+        assert list(getattr(cs, key)) == ps[key], f"{where}: {key}"
+    assert (cs.engaged, cs.fuel) == (ps["engaged"], ps["fuel"]), where
+    assert ((cs.w.w_in, cs.w.w_lp) if cs.w.started else (None, None)) == (ps["w_in"], ps["w_lp"]), where
+
+
+def test_the_generated_tests_read_what_the_python_tests_read(libraries):
+    same_tests(2, libraries)
+
+
+@pytest.mark.parametrize("calibration", ["robust", "nominal"])
+@pytest.mark.parametrize("run", RUNS.names)
+def test_the_double_build_gives_the_pythons_outputs_and_state(libraries, calibration, run):
+    cal, directory = libraries[calibration]
+    py = create(2, cal, SIGNAL_MESSAGE, DT)
+    steps, worst = double_run(2, cal, Core("double", directory, cal), RUNS.ticks(run),
+                              f"{run} {calibration}", _same_state)
+    outputs = [p for p, _ in steps]
+    cleared = sum(p.candidates != candidates(p.alarmed, py.masks, py.all_faults) for p in outputs)
+    shadowed = sum(any(ps["shadow"]) for _, ps in steps)
+    print(f"\n{run} {calibration} double: largest difference {worst:.3g} relative, "
+          f"{shadowed} ticks with a shadow CUSUM above 0, {cleared} with a candidate cleared")
+    assert outputs[-1].candidates == _expected(py, calibration, run)
+    # the dynamic tests ran: valid on some ticks of every run
+    assert all(any(o.tests[k]["valid"] for o in outputs)
+               for k, name in enumerate(py.test_names) if name in py.dynamic)
+    if run == "timeout":
+        timeouts_invalidate(2, cal, RUNS, outputs)
+        # the messages time out while the dynamic model is valid (T3 valid the tick before)
+        k3 = py.test_names.index("T3")
+        assert all(outputs[first - 1].tests[k3]["valid"] for _, first, _ in RUNS.drops)
+
+
+@pytest.mark.parametrize("calibration", ["robust", "nominal"])
+def test_the_float_build_gives_the_same_decisions(libraries, calibration):
+    cal, directory = libraries[calibration]
+    m = float_runs(2, cal, Core("float", directory, cal), RUNS, ONSET_TICKS)
+    print(float_summary(calibration, m))
+    assert m["tj_small"] <= FLOAT_TJ[calibration][0] and m["tj_beyond"] <= FLOAT_TJ[calibration][1]
+
+
+def test_the_report_call_hands_on_each_ticks_outputs_once(libraries):
+    reports_once(2, libraries["robust"][1], RUNS.ticks("f_em_R")[:600])
+
+
+def test_an_ecu_with_the_c_system_keeps_the_pythons_event_memory(libraries):
+    """CSystem2 in place of System2 (ecu.Ecu's diagnoser): the same frames out, the same
+    DTCs, confirmed at the same ticks."""
+    cal, directory = libraries["robust"]
+    python = same_event_memory(2, cal, directory, RUNS.ticks("f_em_R"))
+    assert python and {d["name"] for d in python} == {"f_em_R"}, python
