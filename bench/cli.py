@@ -15,6 +15,7 @@ from pathlib import Path
 from ecu_diag.calibration import DEFAULT as SHIPPED_CALIBRATION
 from ecu_diag.calibration import CalibrationError, load_calibration
 from ecu_diag.cli import OFF_BOARD as ECU_DIAG_COMMANDS     # the sub-commands ecu-diag forwards
+from ecu_diag.core import CORES
 
 
 def _system(p: argparse.ArgumentParser) -> None:
@@ -67,6 +68,9 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
                     help="truck parameter overrides for every run of --scenarios, "
                          "e.g. controller.em_share=1.0")
     ev.add_argument("--calibration", type=Path, help="ECU calibration to evaluate (default: shipped)")
+    ev.add_argument("--core", choices=CORES, default="python",
+                    help="the ECUs' diagnosis core: the Python reference (default), the C core "
+                         "(c: double) or its float32 build (c-float), built for the calibration")
     rp = add("report", "write report.json and report.md of an evaluation folder again from "
              "its rows (also while the evaluation runs, or after it was stopped)")
     rp.add_argument("dir", type=Path, metavar="DIR")
@@ -153,7 +157,7 @@ def _evaluate(args) -> int:
     try:
         bar = ProgressBar("plant runs", piped_lines=True)
         rows, failures = evaluate(studies, args.report, bar, args.workers, args.calibration,
-                                  args.scheduler, args.restart)
+                                  args.scheduler, args.restart, args.core)
     except KeyboardInterrupt:
         try:
             ids = json.loads((args.report / "jobs.json").read_text())["jobs"]

@@ -15,7 +15,7 @@ from ecu_diag.calibration import load_calibration
 from ecu_diag.isolation import names
 from bench.loop import Trace
 from bench.plan import PlanError, check_jobs, expand
-from bench.runner import execute
+from bench.runner import execute, job_calibration
 from bench.stats import upper_bound
 from plant_sim.scenario import Scenario
 
@@ -85,9 +85,11 @@ def code_digest() -> str:
 
 def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
              calibration: Path | None = None, scheduler: str | None = None,
-             restart: bool = False) -> tuple[list, list]:
+             restart: bool = False, core: str = "python") -> tuple[list, list]:
     """Run the studies' jobs (resuming from ``report_dir/rows`` unless ``restart``) and
-    write report.json, report.md and the figures. Returns (rows, failures)."""
+    write report.json, report.md and the figures, with every ECU on ``core``
+    (ecu_diag.core.library.CORES; the C's libraries are built for the calibration before
+    any run). Returns (rows, failures)."""
     from bench.figures import plot_trace
     from bench.report import write_report
     cal = load_calibration(calibration)           # a bad file fails here, before any run
@@ -95,7 +97,7 @@ def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
                           .encode()).hexdigest()
     jobs = []
     for st in studies:
-        mine = expand(st, digest)
+        mine = expand(st, digest, core)
         if not mine:
             raise PlanError(f"study {st.name!r}: no runs (no scenario with a fault of its "
                             "systems, or none for its magnitudes)")
@@ -107,6 +109,15 @@ def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
                             f"{j.scenario.get('seed')} ({j.draw or 'as written'}) is planned twice")
         seen[j.id] = j
     check_jobs(jobs)                              # a bad scenario fails before any run
+    if core != "python":                          # each calibration's C libraries, once
+        from ecu_diag.core import NUMERIC
+        from ecu_diag.core.library import core_for
+        variants = {}
+        for j in jobs:
+            c = job_calibration(j, cal)
+            variants.setdefault(json.dumps(c, sort_keys=True, default=str), c)
+        for c in variants.values():
+            core_for(c, NUMERIC[core])
     seeds = calibration_seeds(calibration)
     reserved = set(seeds) & {j.scenario["seed"] for j in jobs}
     if reserved:

@@ -81,14 +81,15 @@ def decode_run(run: RunResult, timeout_ticks: int | None = None) -> tuple[Com, l
 
 
 def run_shared(scenario: Scenario, systems, calibration: dict | None = None,
-               noise_of: dict[int, dict] | None = None) -> dict[int, Trace]:
+               noise_of: dict[int, dict] | None = None, core: str = "python") -> dict[int, Trace]:
     """Every system in ``systems`` on one plant run of ``scenario``: the ECU never feeds
     back into the plant. ``noise_of[system]``, when given, is the sensor noise that system
     sees; noises that differ only in sensors the plant does not read share the run
     (plant_sim.simulator.with_noise); each noise's frames are decoded once. Each system's
     Ecu takes the decoded ticks as it
     takes them from its own Com (``diagnose``; the frames it would send change nothing
-    it computes)."""
+    it computes). ``core``: the ECU's diagnosis core, the Python reference or the C
+    (ecu_diag.core.library.CORES)."""
     db = load_database()
     cal = calibration or load_calibration()
     run = Simulator(scenario).run()
@@ -102,12 +103,20 @@ def run_shared(scenario: Scenario, systems, calibration: dict | None = None,
         seen = run if noise == scenario.noise else with_noise(run, noise)
         com, ticks = decode_run(seen, cal["com"]["timeout_ticks"])
         for system in group:
-            ecu = Ecu(db, cal, system, com=com)
+            ecu = Ecu(db, cal, system, com=com, diagnoser=_diagnoser(system, cal, core))
             rec = _Recorder(ecu)
             for t in ticks:
                 ecu.diagnose(t)
             out[system] = rec.trace(ecu)
     return {system: out[system] for system in systems}
+
+
+def _diagnoser(system: int, calibration: dict, core: str):
+    """None (the Ecu's own Python system) or the C core's, built for the calibration."""
+    if core == "python":
+        return None
+    from ecu_diag.core.library import diagnoser
+    return diagnoser(system, calibration, core)
 
 
 class _Recorder:

@@ -59,6 +59,7 @@ class Job:
     draw: dict = field(default_factory=dict)    # what the study varied for this run
     figure: bool = False           # draw its figures (first seed of a scenario)
     robust: bool | None = None     # every system robust or not; None: as the calibration says
+    core: str = "python"           # the ECU's core: ecu_diag.core.library.CORES
     id: str = ""
 
     def build(self):
@@ -133,7 +134,7 @@ def _nominal(section: str, name: str) -> float:
     return float(load_parameter_file()[section][name].value)
 
 
-def expand(study: Study, calibration_digest: str) -> list[Job]:
+def expand(study: Study, calibration_digest: str, core: str = "python") -> list[Job]:
     """The jobs of a study, in a fixed order."""
     from bench.draws import draw_scenario, load_envelope
     jobs = []
@@ -148,7 +149,7 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
                 s0 = min(group)
                 jobs.append(Job(study.name, sorted(group), {**raw, "noise": group[s0]},
                                 str(env.base_dir), group, draw))
-        return _identify(jobs, calibration_digest, study)
+        return _identify(jobs, calibration_digest, study, core)
     for path in study.scenarios:
         sc = load_scenario(path)                      # a bad file fails here, by name
         raw = {**tomllib.loads(path.read_text()), "name": sc.name}
@@ -186,15 +187,16 @@ def expand(study: Study, calibration_digest: str) -> list[Job]:
                     r_g = {**r, "noise": group[min(group)]}
                     jobs.append(Job(study.name, sorted(group), r_g, str(path.parent.resolve()),
                                     group, d, figure=study.figures and n == 0 and change == {}))
-    return _identify(jobs, calibration_digest, study)
+    return _identify(jobs, calibration_digest, study, core)
 
 
-def _identify(jobs: list[Job], calibration_digest: str, study: Study) -> list[Job]:
+def _identify(jobs: list[Job], calibration_digest: str, study: Study, core: str) -> list[Job]:
     for j in jobs:
         j.robust = None if study.diagnosis is None else study.diagnosis == "robust"
+        j.core = core
         key = json.dumps([j.study, j.systems, j.scenario, {str(k): v for k, v in j.noise_of.items()},
-                          j.draw, calibration_digest] + ([j.robust] if j.robust is not None else []),
-                         sort_keys=True)
+                          j.draw, calibration_digest] + ([j.robust] if j.robust is not None else [])
+                         + ([core] if core != "python" else []), sort_keys=True)
         j.id = hashlib.sha1(key.encode()).hexdigest()[:16]
     return jobs
 

@@ -21,18 +21,24 @@ from pathlib import Path
 from bench.plan import Job
 
 
+def job_calibration(job: Job, calibration: dict) -> dict:
+    """The calibration a job's ECUs run: the study's diagnosis (robust or nominal) for
+    every system of the job, else the calibration's own."""
+    if job.robust is None:
+        return calibration
+    return {**calibration, **{f"system{s}": {**calibration[f"system{s}"], "robust": job.robust}
+                              for s in job.systems}}
+
+
 def run_job(job: Job, calibration: dict) -> dict:
     """One plant run, every system of the job on it: {"rows": [...], "traces": {...}}."""
     from bench.evaluate import summarize
     from bench.loop import run_shared
     sc = job.build()
-    if job.robust is not None:                 # the study's diagnosis for every system
-        calibration = {**calibration, **{f"system{s}": {**calibration[f"system{s}"],
-                                                        "robust": job.robust}
-                                         for s in job.systems}}
-    traces = run_shared(sc, job.systems, calibration, job.noise_of)
+    calibration = job_calibration(job, calibration)
+    traces = run_shared(sc, job.systems, calibration, job.noise_of, job.core)
     rows = [{"study": job.study, "job": job.id, **summarize(traces[s], sc, s), "draw": job.draw,
-             "robust": bool(calibration[f"system{s}"].get("robust", False)),
+             "robust": bool(calibration[f"system{s}"].get("robust", False)), "core": job.core,
              "scenario_table": job.scenario} for s in job.systems]
     return {"rows": rows, "traces": traces if job.figure else {}}
 

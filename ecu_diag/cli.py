@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ecu_diag.calibration import CalibrationError, load_calibration
+from ecu_diag.core import CORES
 from truckbus.dbc import DbcError, load_database
 
 
@@ -40,6 +41,9 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--report", type=Path, metavar="OUT.json", help="write the run's report")
     p.add_argument("--dbc", type=Path, help="CAN database (default dbc/truck.dbc)")
     p.add_argument("--calibration", type=Path, help="ECU calibration (default: shipped)")
+    p.add_argument("--core", choices=CORES, default="python",
+                   help="diagnosis core: the Python reference (default), the C core (c: "
+                        "double) or its float32 build (c-float); the frames sent are the same")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,7 +85,11 @@ def main(argv: list[str] | None = None) -> int:
         cal = load_calibration(args.calibration)
         if args.report and not args.report.parent.exists():
             raise LogError(f"{args.report}: folder {args.report.parent} does not exist")
-        ecu = Ecu(db, cal, args.system)
+        diagnoser = None
+        if args.core != "python":                 # the C core, built for this calibration
+            from ecu_diag.core.library import diagnoser as c_diagnoser
+            diagnoser = c_diagnoser(args.system, cal, args.core)
+        ecu = Ecu(db, cal, args.system, diagnoser=diagnoser)
         if args.command == "run":
             bus = open_bus(args.interface, args.channel, args.bitrate)
             print(f"ecu-diag: system {args.system} on {args.interface or 'default'} "
@@ -93,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     except (DbcError, CalibrationError, BusError, LogError, OSError, SystemNotBuilt) as exc:
         print(f"ecu-diag: error: {exc}", file=sys.stderr)
         return 2
+    report["core"] = args.core
     text = json.dumps(report, indent=2)
     if args.report:
         args.report.write_text(text + "\n")
@@ -104,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _print(r: dict) -> None:
     h = r["health"]
-    print(f"ecu-diag: system {r['system']}, {r['ticks']} ticks "
+    print(f"ecu-diag: system {r['system']} ({r['core']} core), {r['ticks']} ticks "
           f"({r['first_tick']}..{r['last_tick']}), {r['frames_sent']} frames sent")
     print("  refused frames: " + ", ".join(f"{k} {h[k]}" for k in
                                           ("unknown_id", "bad_dlc", "bad_crc", "bad_counter",

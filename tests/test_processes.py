@@ -69,6 +69,24 @@ def test_hub_log_has_every_frame_in_order_and_replay_regenerates_the_ecu_frames(
         {k: v for k, v in replayed.items() if k not in RUN_FIELDS | {"replay"}}
 
 
+@pytest.mark.parametrize("core", ["c", "c-float"])
+def test_replay_on_the_c_core_sends_the_frames_the_python_ecu_sent(accelerated, core):
+    """Frames in, frames out: the C core (double and float32) regenerates every frame the
+    live ECU sent on the Python core, and ends with its report."""
+    rep = accelerated / f"replay_{core}.json"
+    p = subprocess.run([sys.executable, "-m", "ecu_diag", "replay", str(accelerated / "hub.log"),
+                        "--system", "1", "--core", core, "--report", str(rep)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert f"({core} core)" in p.stdout
+    replayed = json.loads(rep.read_text())
+    assert replayed["replay"]["equal"] is True and replayed["replay"]["logged_ecu_frames"] > 500
+    live = json.loads((accelerated / "ecu.json").read_text())
+    assert (live["core"], replayed["core"]) == ("python", core)
+    assert {k: v for k, v in live.items() if k not in RUN_FIELDS | {"core"}} == \
+        {k: v for k, v in replayed.items() if k not in RUN_FIELDS | {"replay", "core"}}
+
+
 def test_hub_log_decodes_with_cantools(accelerated):
     head = "\n".join((accelerated / "hub.log").read_text().splitlines()[:12]) + "\n"
     p = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DEFAULT_DBC)],

@@ -217,9 +217,12 @@ def com(db, codec_header: str) -> dict[str, str]:
             "com_plant_table.h": table}
 
 
-def render(calibration_path: Path | None = None, dbc_path: Path = DEFAULT_DBC) -> dict[str, str]:
-    """Every generated file's name and text; CalibrationError or DbcError if refused."""
-    cal = load_calibration(calibration_path)
+def render(calibration_path: Path | dict | None = None, dbc_path: Path = DEFAULT_DBC
+           ) -> dict[str, str]:
+    """Every generated file's name and text, for a calibration file (None: the shipped
+    one) or a load_calibration result; CalibrationError or DbcError if refused."""
+    cal = (calibration_path if isinstance(calibration_path, dict)
+           else load_calibration(calibration_path))
     db = load_database(dbc_path)
     truck = codec(dbc_path)
     return {**truck, **calibration(cal, db), "e2e_crc8_table.h": crc_table(),
