@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench docs clean core core-check core-selftest firmware
+.PHONY: firmware-objects demo test bench docs clean core core-check core-selftest firmware
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -62,6 +62,10 @@ core-check:
 	    --inline-suppr --quiet $(CORE_INC) \
 	    $(CORE)/src $(CORE)/generated/calibration.c $(CORE)/tests/test_core.c \
 	    $(CORE)/tests/core_trace.c $(CORE)/firmware/startup.c
+	for n in $(SYSTEMS); do \
+	    cppcheck --std=c99 --enable=warning,style,performance,portability --error-exitcode=1 \
+	        --inline-suppr --quiet $(CORE_INC) -DCORE_SYSTEM=$$n $(CORE)/tests/core_ecu.c || exit 1; \
+	done
 
 # the core on a Cortex-M4F (docs/core.md): bare-metal images for the MPS2-AN386 board under
 # QEMU, start-up code and linker script in $(FW), and the host float build of the trace they
@@ -75,16 +79,22 @@ FW_CFLAGS  := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -std=c9
 FW_LDFLAGS := -T $(FW)/mps2_an386.ld -nostartfiles --specs=nano.specs --specs=rdimon.specs \
               -Wl,--gc-sections
 FW_DEPS    := $(CORE_DEPS) $(FW)/startup.c $(FW)/mps2_an386.ld
-FW_IMAGES  := $(FW_OUT)/core_selftest.elf $(FW_OUT)/core_trace.elf
+SYSTEMS    := 1 2 3
+FW_IMAGES  := $(FW_OUT)/core_selftest.elf $(FW_OUT)/core_trace.elf \
+              $(foreach n,$(SYSTEMS),$(FW_OUT)/core_system$(n).elf)
+FW_HOST    := $(FW_OUT)/core_trace_host $(foreach n,$(SYSTEMS),$(FW_OUT)/core_system$(n)_host)
+FW_COST    := $(foreach n,$(SYSTEMS),$(FW_OUT)/core_system$(n)_cost.elf)
 TRACE_SRC  := $(CORE)/tests/core_trace.c
-TRACE_DEPS := $(TRACE_SRC) $(CORE)/tests/frame_file.h
+TRACE_DEPS := $(TRACE_SRC) $(CORE)/tests/frame_file.h $(CORE)/tests/frame_io.h
+ECU_SRC    := $(CORE)/tests/core_ecu.c
+ECU_DEPS   := $(ECU_SRC) $(CORE)/tests/frame_file.h $(CORE)/tests/frame_io.h
 # the cross compiler, and newlib's semihosting library for it
 need_fw = $(call need,$(FW_CC),gcc-arm-none-eabi); \
     [ -e "$$($(FW_CC) $(FW_CFLAGS) -print-file-name=librdimon_nano.a)" ] \
     || { echo "newlib for $(FW_CC) not found: apt-get install libnewlib-arm-none-eabi"; exit 1; }
 
 # the Cortex-M4F images (out/firmware/*.elf) and the host trace; prints the images' sizes
-firmware: $(FW_IMAGES) $(FW_OUT)/core_trace_host
+firmware: $(FW_IMAGES) $(FW_HOST) $(FW_COST)
 	$(FW_SIZE) $(FW_IMAGES)
 
 $(FW_OUT)/core_selftest.elf: $(FW_DEPS) $(CORE)/tests/test_core.c
@@ -102,6 +112,35 @@ $(FW_OUT)/core_trace_host: $(CORE_DEPS) $(TRACE_DEPS)
 	@mkdir -p $(@D)
 	$(CORE_CC) $(CORE_CFLAGS) -DCORE_FLOAT32 $(CORE_INC) -o $@ $(TRACE_SRC) $(CORE_SRC) -lm
 
+# the core's objects for the Cortex-M4F with each function's stack and the call graph
+# (-fstack-usage, -fcallgraph-info=su: out/firmware/obj/*.o, *.su, *.ci), for
+# benchmarks/bench_firmware.py's sizes and worst-case stack
+FW_OBJ     := $(FW_OUT)/obj
+firmware-objects: $(FW_DEPS)
+	$(need_fw)
+	@mkdir -p $(FW_OBJ)
+	for src in $(CORE_SRC); do \
+	    $(FW_CC) $(FW_CFLAGS) $(CORE_INC) -fstack-usage -fcallgraph-info=su -c $$src \
+	        -o $(FW_OBJ)/$$(basename $$src .c).o || exit 1; \
+	done
+
+# the ECU's core on the target, one image per diagnosis system, and its host float build;
+# the _cost images print each tick's SysTick counts instead (benchmarks/bench_firmware.py)
+$(FW_OUT)/core_system%.elf: $(FW_DEPS) $(ECU_DEPS)
+	$(need_fw)
+	@mkdir -p $(@D)
+	$(FW_CC) $(FW_CFLAGS) -DCORE_SYSTEM=$* $(CORE_INC) $(FW_LDFLAGS) -o $@ $(FW)/startup.c $(ECU_SRC) $(CORE_SRC) -lm
+
+$(FW_OUT)/core_system%_cost.elf: $(FW_DEPS) $(ECU_DEPS)
+	$(need_fw)
+	@mkdir -p $(@D)
+	$(FW_CC) $(FW_CFLAGS) -DCORE_SYSTEM=$* -DCORE_COST $(CORE_INC) $(FW_LDFLAGS) -o $@ $(FW)/startup.c $(ECU_SRC) $(CORE_SRC) -lm
+
+$(FW_OUT)/core_system%_host: $(CORE_DEPS) $(ECU_DEPS)
+	$(call need,$(CORE_CC),gcc)
+	@mkdir -p $(@D)
+	$(CORE_CC) $(CORE_CFLAGS) -DCORE_FLOAT32 -DCORE_SYSTEM=$* $(CORE_INC) -o $@ $(ECU_SRC) $(CORE_SRC) -lm
+
 # each benchmark prints its figures and writes them to out/bench/*.json for make docs
 bench: $(STAMP)
 	mkdir -p out/bench
@@ -113,11 +152,13 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_loop.py --realtime --duration 60 --json out/bench/loop_realtime.json
 	$(BIN)/truck-bench complexity --json out/bench/complexity.json
 	$(BIN)/python benchmarks/bench_evaluate.py --json out/bench/evaluate.json
+	$(BIN)/python benchmarks/bench_firmware.py --json out/bench/firmware.json
 
 # the generated tables of README.md and docs/: from out/bench when there is one, then
 # from what docs/results/ holds
 docs: $(STAMP)
 	if [ -d out/bench ]; then $(BIN)/truck-bench docs --benchmarks out/bench; fi
+	if [ -f out/bench/firmware.json ]; then $(BIN)/truck-bench docs --firmware out/bench/firmware.json; fi
 	$(BIN)/truck-bench docs
 
 clean:

@@ -98,6 +98,9 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
     dc.add_argument("--benchmarks", type=Path, metavar="DIR",
                     help="collect the --json files of make bench in DIR into "
                          "docs/results/benchmarks.json first")
+    dc.add_argument("--firmware", type=Path, metavar="FILE",
+                    help="copy this benchmarks/bench_firmware.py --json record to "
+                         "docs/results/firmware.json first")
     dc.add_argument("--check", action="store_true",
                     help="write nothing; exit 1 naming the page whose tables differ from docs/results/")
     dc.add_argument("--root", type=Path, help="the checkout (default: the one this bench is in)")
@@ -239,7 +242,8 @@ def _complexity(args) -> int:
 
 def _docs(args) -> int:
     from bench.docs import run
-    return run(args.root, args.evaluation, args.benchmarks, args.check, args.robustness)
+    return run(args.root, args.evaluation, args.benchmarks, args.check, args.robustness,
+               args.firmware)
 
 
 def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:

@@ -25,6 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent          # the checkout this bench is in
 EVALUATION = Path("docs/results/evaluation.json")
 ROBUSTNESS = Path("docs/results/robustness.json")
+FIRMWARE = Path("docs/results/firmware.json")       # benchmarks/bench_firmware.py's record
 BENCHMARKS = Path("docs/results/benchmarks.json")
 BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 ROW_KEYS = ("study", "system", "scenario", "fault", "seed", "fault_time_s", "detection_time_s",
@@ -85,6 +86,8 @@ def collect_benchmarks(folder: Path) -> dict:
     for path in sorted(folder.glob("*.json")):
         rec = _read_json(path)
         kind = rec.get("benchmark") if isinstance(rec, dict) else None
+        if kind == "firmware":                  # its own file: truck-bench docs --firmware
+            continue
         if kind not in BENCHMARK_KINDS:
             raise ValueError(f"{path}: not a benchmark record (key 'benchmark' one of "
                              f"{', '.join(BENCHMARK_KINDS)})")
@@ -393,8 +396,29 @@ def complexity(bench: dict | None) -> str:
     return "\n".join(rows) + "\n"
 
 
+def firmware(record: dict | None) -> str:
+    """The C core per system on the Cortex-M4F (benchmarks/bench_firmware.py)."""
+    if not record:
+        return (f"*No firmware figures in `{FIRMWARE}`: run `python benchmarks/bench_firmware.py "
+                f"--json out/bench/firmware.json`, then `make docs`.*\n")
+    rows = [f"On {record['frames']} (`benchmarks/bench_firmware.py`; {_machine(record)}). "
+            f"Instructions: SysTick under QEMU `-icount shift=0`, {record['instructions_per_count']} "
+            "instructions a count; host: callgrind, x86-64, the float build.", "",
+            "| system | flash | RAM (core) | state (application's) | stack a tick | "
+            "M4 instructions a step p50 / p99 / max | M4 instructions of Com a tick p50 / max | "
+            "x86 instructions a step (mean) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in record["rows"]:
+        rows.append(f"| {r['system']} | {r['flash_bytes']} B | {r['ram_bytes']} B | "
+                    f"{r['state_bytes']} B | {max(r['stack_step_bytes'], r['stack_com_bytes'])} B "
+                    f"(step {r['stack_step_bytes']}, Com {r['stack_com_bytes']}) | "
+                    f"{r['m4_step_p50']} / {r['m4_step_p99']} / {r['m4_step_max']} | "
+                    f"{r['m4_com_p50']} / {r['m4_com_max']} | {r['host_x86_per_tick']} |")
+    return "\n".join(rows) + "\n"
+
+
 def renderers(rows: list[dict] | None, bench: dict | None,
-              robustness: list[dict] | None = None) -> dict:
+              robustness: list[dict] | None = None, firmware_record: dict | None = None) -> dict:
     out = {f"evaluation-system{n}": (lambda n=n: evaluation_system(rows, n)) for n in (1, 2, 3)}
     out.update({f"statistics-{k}": (lambda k=k: statistics(rows, k))
                 for k in ("rates", "delays", "detectability", "mismatch")})
@@ -403,7 +427,8 @@ def renderers(rows: list[dict] | None, bench: dict | None,
     out["robustness-paired"] = lambda: paired(robustness)
     out.update({"headline": lambda: headline(rows, bench, robustness),
                 "benchmarks": lambda: benchmarks(bench),
-                "complexity": lambda: complexity(bench)})
+                "complexity": lambda: complexity(bench),
+                "firmware": lambda: firmware(firmware_record)})
     return out
 
 
@@ -445,13 +470,21 @@ def _copy_rows(root: Path, report: Path, to: Path) -> None:
 
 def run(root: Path | None = None, evaluation: Path | None = None,
         benchmarks_dir: Path | None = None, check: bool = False,
-        robustness: Path | None = None) -> int:
+        robustness: Path | None = None, firmware_json: Path | None = None) -> int:
     root = Path(root) if root else ROOT
     if not (root / "docs").is_dir():
         raise ValueError(f"{root}: no docs/ folder (pass --root, the checkout)")
-    if check and (evaluation or benchmarks_dir or robustness):
-        raise ValueError("--check writes nothing: leave out --evaluation, --robustness and "
-                         "--benchmarks")
+    if check and (evaluation or benchmarks_dir or robustness or firmware_json):
+        raise ValueError("--check writes nothing: leave out --evaluation, --robustness, "
+                         "--benchmarks and --firmware")
+    if firmware_json:
+        rec = _read_json(firmware_json)
+        if not isinstance(rec, dict) or rec.get("benchmark") != "firmware" or "rows" not in rec:
+            raise ValueError(f"--firmware {firmware_json}: not a record of "
+                             "benchmarks/bench_firmware.py --json")
+        (root / FIRMWARE).parent.mkdir(parents=True, exist_ok=True)
+        (root / FIRMWARE).write_text(json.dumps(rec, indent=1) + "\n")
+        print(f"{FIRMWARE}: copied from {firmware_json}")
     if evaluation:
         _copy_rows(root, evaluation, EVALUATION)
     if robustness:
@@ -468,7 +501,8 @@ def run(root: Path | None = None, evaluation: Path | None = None,
     bench = _read_json(root / BENCHMARKS) if (root / BENCHMARKS).exists() else None
     robust_rows = (check_rows(_read_json(root / ROBUSTNESS), root / ROBUSTNESS)
                    if (root / ROBUSTNESS).exists() else None)
-    blocks = renderers(rows, bench, robust_rows)
+    fw = _read_json(root / FIRMWARE) if (root / FIRMWARE).exists() else None
+    blocks = renderers(rows, bench, robust_rows, fw)
     stale = 0
     for page in pages(root):
         name = page.relative_to(root).as_posix()

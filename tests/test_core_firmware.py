@@ -32,6 +32,8 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic",
 TOOLS = {"arm-none-eabi-gcc": "gcc-arm-none-eabi libnewlib-arm-none-eabi",
          "qemu-system-arm": "qemu-system-arm"}
 TICKS = 5601                     # 70 s of 80 Hz ticks, tick 0 included
+SYSTEMS = (1, 2, 3)
+IMAGES = ("core_selftest.elf", "core_trace.elf", *(f"core_system{n}.elf" for n in SYSTEMS))
 FAULT_AT = 30.0                  # [s]: +20 V on U_batt sensor a
 
 
@@ -116,13 +118,14 @@ def test_make_firmware_uses_the_flags_and_prints_the_images_sizes(firmware, tmp_
         m = re.match(r"\s*(\d+)\s+(\d+)\s+(\d+)\s+\d+\s+[0-9a-f]+\s+(\S+)$", line)
         if m:
             sizes[Path(m.group(4)).name] = tuple(int(x) for x in m.groups()[:3])
-    assert set(sizes) == {"core_selftest.elf", "core_trace.elf"}, firmware
+    assert set(sizes) == {"core_selftest.elf", "core_trace.elf", *(
+        f"core_system{n}.elf" for n in SYSTEMS)}, firmware
     for text, data, bss in sizes.values():
         assert 0 < text < 64 * 1024 and data < 1024 and bss < 64 * 1024, sizes
 
 
 def test_the_vector_table_is_at_0_with_the_stack_at_the_top_of_ram(firmware):
-    for image in ("core_selftest.elf", "core_trace.elf"):
+    for image in IMAGES:
         nm = subprocess.run(["arm-none-eabi-nm", str(FIRMWARE / image)], capture_output=True,
                             text=True, check=True, timeout=30).stdout
         symbols = {ln.split()[2]: int(ln.split()[0], 16) for ln in nm.splitlines()
@@ -135,7 +138,7 @@ def test_the_vector_table_is_at_0_with_the_stack_at_the_top_of_ram(firmware):
 def test_the_images_fuse_no_multiply_and_add(firmware):
     """-std=c99 keeps GCC from contracting a * b + c into the M4F's VFMA, so each
     operation is rounded as on the host."""
-    for image in ("core_selftest.elf", "core_trace.elf"):
+    for image in IMAGES:
         dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(FIRMWARE / image)],
                              capture_output=True, text=True, check=True, timeout=60).stdout
         assert "vadd.f32" in dis or image == "core_selftest.elf"
@@ -319,3 +322,56 @@ def test_an_absolute_path_reaches_the_host_too(firmware, recording, tmp_path):
     d, log = recording
     p = qemu("core_trace.elf", str(d / "frames.bin"), cwd=tmp_path)
     assert p.returncode == 0 and len(p.stdout.splitlines()) == len(log)
+
+
+# -- the ECU's core: Com and a diagnosis system ------------------------------------------
+
+@pytest.fixture(scope="module")
+def ecu_runs(firmware, recording) -> dict[int, tuple]:
+    """core_system<N> on the recording's frames, on the host (float) and on the target."""
+    d, _ = recording
+    return {n: (_run([str(FIRMWARE / f"core_system{n}_host"), "frames.bin"], d),
+                qemu(f"core_system{n}.elf", "frames.bin", cwd=d, timeout=180)) for n in SYSTEMS}
+
+
+def _tick_lines(p: subprocess.CompletedProcess) -> list[list[str]]:
+    assert p.returncode == 0 and p.stderr == "", p.stderr
+    *lines, health = p.stdout.splitlines()
+    assert health == f"health 0 0 0 0 0 0 0 {TICKS}"     # every frame accepted, no timeout
+    return [ln.split() for ln in lines]
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_the_targets_ecu_core_equals_the_host_float_builds_tick_for_tick(ecu_runs, system):
+    host, target = ecu_runs[system]
+    h, t = _tick_lines(host), _tick_lines(target)
+    assert len(h) == TICKS and [int(x[0]) for x in h] == list(range(TICKS))
+    for i, (a, b) in enumerate(zip(h, t)):
+        assert a == b, f"tick {i}: host {a!r}, target {b!r}"
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_the_ecu_core_on_the_target_takes_the_pythons_decisions(recording, ecu_runs, system):
+    """Each tick's candidates, alarms and valid flags on the target are the Python
+    reference's (Com and the system in double, on the same frames)."""
+    from ecu_diag.calibration import load_calibration
+    from ecu_diag.com import Com
+    from ecu_diag.systems import create
+    _, log = recording
+    cal, db = load_calibration(), load_database()
+    com = Com(db, cal["com"]["timeout_ticks"])
+    signal_message = {s.name: m.name for m in com.messages for s in m.signals}
+    py = create(system, cal, signal_message, cal["com"]["tick_period"])
+    state = py.init_state()
+    ticks = [t for msg in log for t in com.receive(msg)] + com.flush()
+    target = _tick_lines(ecu_runs[system][1])
+    assert len(ticks) == len(target)
+    for t, line in zip(ticks, target):
+        o = py.step(state, t.values, frozenset(com.names) - t.timed_out)
+        flags = line[line.index(":") + 1:]
+        assert (int(line[1], 16), int(line[2], 16), int(line[3])) == (o.candidates, o.alarmed,
+                                                                       o.gear), t.tick
+        assert [flags[6 * k] == "1" for k in range(py.n_tests)] == [x["valid"] for x in o.tests]
+    if system == 3:                  # what the run is for: System 3 isolates the sensor's fault
+        assert o.candidates == 1 << py.faults.index("f_U_batt_sens_a")
+

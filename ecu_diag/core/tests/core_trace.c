@@ -49,12 +49,11 @@
 #include "cusum.h"
 #include "driveline.h"
 #include "e2e.h"
-#include "frame_file.h"
+#include "frame_io.h"
 #include "isolation.h"
 #include "truck.h"
 #include "truck_model.h"
 
-#define BLOCK_RECORDS 256
 #define MAX_VALUES 8
 #define LINE_CHARS 1024    /* a DRIVER line of 17 doubles is under 500 */
 
@@ -205,60 +204,6 @@ static void find_crc_indices(void)
 
 /* -- the line ------------------------------------------------------------------------ */
 
-static char *put(char *p, const char *s)
-{
-    while (*s != '\0') {
-        *p++ = *s++;
-    }
-    return p;
-}
-
-static char *put_decimal(char *p, unsigned long n)
-{
-    char digits[24];
-    int k = 0;
-    do {
-        digits[k++] = (char)('0' + (int)(n % 10u));
-        n /= 10u;
-    } while (n != 0u && k < (int)sizeof digits);
-    while (k > 0) {
-        *p++ = digits[--k];
-    }
-    return p;
-}
-
-/* x as C99's %a writes a double (glibc's digits: no trailing zeros, subnormals as
- * 0x0.xp-1022), so the line is exact and float.fromhex reads it */
-static char *put_hex(char *p, double x)
-{
-    static const char hex[] = "0123456789abcdef";
-    const uint64_t frac_mask = (UINT64_C(1) << 52) - 1u;
-    uint64_t bits;
-    memcpy(&bits, &x, sizeof bits);
-    *p++ = ' ';
-    if ((bits >> 63) != 0u) {
-        *p++ = '-';
-    }
-    const uint32_t e = (uint32_t)(bits >> 52) & 0x7FFu;
-    uint64_t f = bits & frac_mask;
-    if (e == 0x7FFu) {
-        return put(p, f != 0u ? "nan" : "inf");
-    }
-    /* a subnormal is 0x0.f times 2^-1022, zero 0x0p+0 */
-    const long exponent = e != 0u ? (long)e - 1023L : (f != 0u ? -1022L : 0L);
-    p = put(p, e == 0u ? "0x0" : "0x1");
-    if (f != 0u) {
-        *p++ = '.';
-        for (int k = 0; k < 13 && f != 0u; k++) {
-            *p++ = hex[(f >> 48) & 0xFu];
-            f = (f << 4) & frac_mask;
-        }
-    }
-    *p++ = 'p';
-    *p++ = exponent < 0 ? '-' : '+';
-    return put_decimal(p, (unsigned long)(exponent < 0 ? -exponent : exponent));
-}
-
 static char *put_real(char *p, real_t x)
 {
     return put_hex(p, (double)x);
@@ -332,12 +277,6 @@ static char *equations(char *p, const latest_t *l, trace_state_t *st)
 
 /* -- one frame ------------------------------------------------------------------------ */
 
-static uint32_t le32(const uint8_t *b)
-{
-    return (uint32_t)b[0] | ((uint32_t)b[1] << 8) | ((uint32_t)b[2] << 16)
-           | ((uint32_t)b[3] << 24);
-}
-
 static char *trace_frame(char *p, const uint8_t *record, latest_t *latest, trace_state_t *st)
 {
     const uint32_t id = le32(record);
@@ -389,22 +328,18 @@ static char *trace_frame(char *p, const uint8_t *record, latest_t *latest, trace
 
 /* -- the program ---------------------------------------------------------------------- */
 
-static char out_buffer[4096];
-static char in_buffer[4096];
-static uint8_t block[BLOCK_RECORDS * FRAME_RECORD_SIZE];
 static char line[LINE_CHARS];
 static latest_t latest;
 static trace_state_t state;
 
-static int fail(const char *path, const char *what)
+static void on_record(void *ctx, long index, const uint8_t *record)
 {
-    fflush(stdout);
-    fputs("core_trace: ", stderr);
-    fputs(path, stderr);
-    fputs(": ", stderr);
-    fputs(what, stderr);
-    fputs("\n", stderr);
-    return 1;
+    (void)ctx;
+    char *p = put_decimal(line, (unsigned long)index);
+    p = trace_frame(p, record, &latest, &state);
+    *p++ = '\n';
+    *p = '\0';
+    fputs(line, stdout);
 }
 
 int main(int argc, char **argv)
@@ -413,46 +348,8 @@ int main(int argc, char **argv)
         fputs("usage: core_trace FRAMES (a file of ecu_diag/core/frames.py)\n", stderr);
         return 2;
     }
-    const char *path = argv[1];
-    setvbuf(stdout, out_buffer, _IOFBF, sizeof out_buffer);
-    FILE *f = fopen(path, "rb");
-    if (f == NULL) {
-        return fail(path, "cannot open");
-    }
-    setvbuf(f, in_buffer, _IOFBF, sizeof in_buffer);
-    char magic[FRAME_FILE_MAGIC_SIZE];
-    if (fread(magic, 1u, sizeof magic, f) != sizeof magic
-        || memcmp(magic, FRAME_FILE_MAGIC, sizeof magic) != 0) {
-        fclose(f);
-        return fail(path, "not a frame file (its first bytes are not FRAME_FILE_MAGIC)");
-    }
     find_crc_indices();
-    long index = 0;
-    int status = 0;
-    while (index < FRAME_FILE_MAX_RECORDS) {
-        const size_t n = fread(block, 1u, sizeof block, f);
-        for (size_t r = 0u; r + FRAME_RECORD_SIZE <= n && index < FRAME_FILE_MAX_RECORDS;
-             r += FRAME_RECORD_SIZE) {
-            char *p = put_decimal(line, (unsigned long)index++);
-            p = trace_frame(p, block + r, &latest, &state);
-            *p++ = '\n';
-            *p = '\0';
-            fputs(line, stdout);
-        }
-        if (n % FRAME_RECORD_SIZE != 0u) {
-            status = fail(path, "ends inside a record");
-        }
-        if (n < sizeof block || status != 0) {
-            break;
-        }
-    }
-    if (status == 0 && index >= FRAME_FILE_MAX_RECORDS && fgetc(f) != EOF) {
-        status = fail(path, "more frames than FRAME_FILE_MAX_RECORDS");
-    }
-    if (status == 0 && ferror(f)) {
-        status = fail(path, "read error");
-    }
-    fclose(f);
+    int status = for_each_record("core_trace", argv[1], on_record, NULL);
     if (fflush(stdout) != 0) {
         status = 1;
     }
