@@ -89,6 +89,13 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
              "states and the step's cost on one recorded stream")
     cx.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
     cx.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
+    eq = add("equivalence", "the C core's double and float32 builds against the Python "
+             "reference on every scenarios/paper run (seeds 1-3) and 10 fault-free FTP75 runs, "
+             "tick for tick (docs/core.md)")
+    eq.add_argument("--report", type=Path, required=True, metavar="DIR",
+                    help="report folder; its rows/ are kept, so a run resumes where it stopped")
+    eq.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+    eq.add_argument("--calibration", type=Path, help="ECU calibration (default: shipped)")
     dc = add("docs", "regenerate the result tables of README.md and docs/*.md from docs/results/")
     dc.add_argument("--evaluation", type=Path, metavar="REPORT.json",
                     help="copy this ecu-diag evaluate report to docs/results/evaluation.json first")
@@ -101,6 +108,9 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
     dc.add_argument("--firmware", type=Path, metavar="FILE",
                     help="copy this benchmarks/bench_firmware.py --json record to "
                          "docs/results/firmware.json first")
+    dc.add_argument("--equivalence", type=Path, metavar="REPORT.json",
+                    help="copy the summary of this truck-bench equivalence report to "
+                         "docs/results/equivalence.json first")
     dc.add_argument("--check", action="store_true",
                     help="write nothing; exit 1 naming the page whose tables differ from docs/results/")
     dc.add_argument("--root", type=Path, help="the checkout (default: the one this bench is in)")
@@ -240,10 +250,31 @@ def _complexity(args) -> int:
     return 0
 
 
+def _equivalence(args) -> int:
+    from bench.equivalence import run
+    from plant_sim.progress import ProgressBar
+    summary, failures = run(args.report, args.workers, ProgressBar("plant runs", piped_lines=True),
+                            args.calibration)
+    for s in summary:
+        print(f"system {s['system']}: {s['runs']} runs, {s['ticks']} ticks; double: largest "
+              f"relative difference {s['double_max_rel']:.3g}, {s['double_same']} runs the same "
+              f"on every tick; float32: {s['float_same_dtcs']} the same DTCs, "
+              f"{s['float_same_final']} the same final candidates, alarm onsets C - Python "
+              f"{s['onset_diffs']} (ticks: runs), {s['candidate_ticks']} ticks with other "
+              f"candidates, largest |d(T/J)| {s['max_dTJ'][0]:.3g} ({s['max_dTJ'][1]} at T/J "
+              f"{s['max_dTJ'][2]:.4g})")
+    print(f"report in {args.report}/report.json")
+    if failures:
+        print(f"{len(failures)} runs failed (in {args.report}/failures.json); run again to "
+              "retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _docs(args) -> int:
     from bench.docs import run
     return run(args.root, args.evaluation, args.benchmarks, args.check, args.robustness,
-               args.firmware)
+               args.firmware, args.equivalence)
 
 
 def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:
@@ -254,7 +285,8 @@ def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:
     only = set(ECU_DIAG_COMMANDS) if prog == "ecu-diag" else None
     args = build_parser(prog, only).parse_args(argv)
     commands = {"calibrate": _calibrate, "evaluate": _evaluate, "report": _report,
-                "structure": _structure, "complexity": _complexity, "docs": _docs}
+                "structure": _structure, "complexity": _complexity, "docs": _docs,
+                "equivalence": _equivalence}
     try:
         return commands[args.command](args)
     except (CalibrationError, OSError, ValueError) as exc:   # ScenarioError, StructureError are ones

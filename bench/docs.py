@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent          # the checkout this bench
 EVALUATION = Path("docs/results/evaluation.json")
 ROBUSTNESS = Path("docs/results/robustness.json")
 FIRMWARE = Path("docs/results/firmware.json")       # benchmarks/bench_firmware.py's record
+EQUIVALENCE = Path("docs/results/equivalence.json")  # truck-bench equivalence's summary
 BENCHMARKS = Path("docs/results/benchmarks.json")
 BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 ROW_KEYS = ("study", "system", "scenario", "fault", "seed", "fault_time_s", "detection_time_s",
@@ -417,8 +418,32 @@ def firmware(record: dict | None) -> str:
     return "\n".join(rows) + "\n"
 
 
+def equivalence(summary: list[dict] | None) -> str:
+    """The C core against the Python on whole runs (bench/equivalence.py)."""
+    if not summary:
+        return (f"*No equivalence figures in `{EQUIVALENCE}`: run `truck-bench equivalence "
+                f"--report out/equivalence`, then `truck-bench docs --equivalence "
+                f"out/equivalence/report.json`.*\n")
+    rows = ["| system | runs | ticks | double: largest relative difference | double: runs the "
+            "same on every tick and DTC | float32: same DTCs | same final candidates | alarm "
+            "onsets, C - Python [ticks: tests] | onsets on one side only | isolation, C - Python "
+            "[ticks: runs] | ticks with other candidates | largest \\|d(T/J)\\| at T/J <= 1 | "
+            "beyond, relative | largest \\|d(T/J)\\| |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    fmt = lambda d: ", ".join(f"{k}: {v}" for k, v in d.items()) or "none"      # noqa: E731
+    for s in summary:
+        d, name, tj = s["max_dTJ"]
+        rows.append(f"| {s['system']} | {s['runs']} | {s['ticks']} | {s['double_max_rel']:.3g} | "
+                    f"{s['double_same']} | {s['float_same_dtcs']} | {s['float_same_final']} | "
+                    f"{fmt(s['onset_diffs'])} | {s['onset_missing']} | {fmt(s['isolation_diffs'])} | "
+                    f"{s['candidate_ticks']} | {s['max_dTJ_small']:.3g} | "
+                    f"{s['max_dTJ_rel_beyond']:.3g} | {d:.3g} ({name} at T/J {tj:.4g}) |")
+    return "\n".join(rows) + "\n"
+
+
 def renderers(rows: list[dict] | None, bench: dict | None,
-              robustness: list[dict] | None = None, firmware_record: dict | None = None) -> dict:
+              robustness: list[dict] | None = None, firmware_record: dict | None = None,
+              equivalence_summary: list[dict] | None = None) -> dict:
     out = {f"evaluation-system{n}": (lambda n=n: evaluation_system(rows, n)) for n in (1, 2, 3)}
     out.update({f"statistics-{k}": (lambda k=k: statistics(rows, k))
                 for k in ("rates", "delays", "detectability", "mismatch")})
@@ -428,7 +453,8 @@ def renderers(rows: list[dict] | None, bench: dict | None,
     out.update({"headline": lambda: headline(rows, bench, robustness),
                 "benchmarks": lambda: benchmarks(bench),
                 "complexity": lambda: complexity(bench),
-                "firmware": lambda: firmware(firmware_record)})
+                "firmware": lambda: firmware(firmware_record),
+                "equivalence": lambda: equivalence(equivalence_summary)})
     return out
 
 
@@ -470,13 +496,22 @@ def _copy_rows(root: Path, report: Path, to: Path) -> None:
 
 def run(root: Path | None = None, evaluation: Path | None = None,
         benchmarks_dir: Path | None = None, check: bool = False,
-        robustness: Path | None = None, firmware_json: Path | None = None) -> int:
+        robustness: Path | None = None, firmware_json: Path | None = None,
+        equivalence_json: Path | None = None) -> int:
     root = Path(root) if root else ROOT
     if not (root / "docs").is_dir():
         raise ValueError(f"{root}: no docs/ folder (pass --root, the checkout)")
-    if check and (evaluation or benchmarks_dir or robustness or firmware_json):
+    if check and (evaluation or benchmarks_dir or robustness or firmware_json or equivalence_json):
         raise ValueError("--check writes nothing: leave out --evaluation, --robustness, "
-                         "--benchmarks and --firmware")
+                         "--benchmarks, --firmware and --equivalence")
+    if equivalence_json:
+        rec = _read_json(equivalence_json)
+        if not isinstance(rec, dict) or not isinstance(rec.get("summary"), list):
+            raise ValueError(f"--equivalence {equivalence_json}: not a report.json of "
+                             "truck-bench equivalence")
+        (root / EQUIVALENCE).parent.mkdir(parents=True, exist_ok=True)
+        (root / EQUIVALENCE).write_text(json.dumps(rec["summary"], indent=1) + "\n")
+        print(f"{EQUIVALENCE}: the summary of {equivalence_json}")
     if firmware_json:
         rec = _read_json(firmware_json)
         if not isinstance(rec, dict) or rec.get("benchmark") != "firmware" or "rows" not in rec:
@@ -502,7 +537,8 @@ def run(root: Path | None = None, evaluation: Path | None = None,
     robust_rows = (check_rows(_read_json(root / ROBUSTNESS), root / ROBUSTNESS)
                    if (root / ROBUSTNESS).exists() else None)
     fw = _read_json(root / FIRMWARE) if (root / FIRMWARE).exists() else None
-    blocks = renderers(rows, bench, robust_rows, fw)
+    eq = _read_json(root / EQUIVALENCE) if (root / EQUIVALENCE).exists() else None
+    blocks = renderers(rows, bench, robust_rows, fw, eq)
     stale = 0
     for page in pages(root):
         name = page.relative_to(root).as_posix()

@@ -82,14 +82,21 @@ def decode_run(run: RunResult, timeout_ticks: int | None = None) -> tuple[Com, l
 
 def run_shared(scenario: Scenario, systems, calibration: dict | None = None,
                noise_of: dict[int, dict] | None = None, core: str = "python") -> dict[int, Trace]:
+    """See run_cores: the traces of one core."""
+    return run_cores(scenario, systems, calibration, noise_of, (core,))[core]
+
+
+def run_cores(scenario: Scenario, systems, calibration: dict | None = None,
+              noise_of: dict[int, dict] | None = None, cores=("python",)
+              ) -> dict[str, dict[int, Trace]]:
     """Every system in ``systems`` on one plant run of ``scenario``: the ECU never feeds
     back into the plant. ``noise_of[system]``, when given, is the sensor noise that system
     sees; noises that differ only in sensors the plant does not read share the run
     (plant_sim.simulator.with_noise); each noise's frames are decoded once. Each system's
     Ecu takes the decoded ticks as it
     takes them from its own Com (``diagnose``; the frames it would send change nothing
-    it computes). ``core``: the ECU's diagnosis core, the Python reference or the C
-    (ecu_diag.core.library.CORES)."""
+    it computes). ``cores``: the ECU's diagnosis cores to run each system on, the Python
+    reference or the C (ecu_diag.core.CORES), on the same ticks; {core: {system: trace}}."""
     db = load_database()
     cal = calibration or load_calibration()
     run = Simulator(scenario).run()
@@ -97,18 +104,19 @@ def run_shared(scenario: Scenario, systems, calibration: dict | None = None,
     sharing: dict[str, list[int]] = {}           # the systems that see the same noise
     for system in systems:
         sharing.setdefault(json.dumps(noise_of[system], sort_keys=True), []).append(system)
-    out = {}
+    out: dict[str, dict[int, Trace]] = {core: {} for core in cores}
     for group in sharing.values():
         noise = noise_of[group[0]]
         seen = run if noise == scenario.noise else with_noise(run, noise)
         com, ticks = decode_run(seen, cal["com"]["timeout_ticks"])
         for system in group:
-            ecu = Ecu(db, cal, system, com=com, diagnoser=_diagnoser(system, cal, core))
-            rec = _Recorder(ecu)
-            for t in ticks:
-                ecu.diagnose(t)
-            out[system] = rec.trace(ecu)
-    return {system: out[system] for system in systems}
+            for core in cores:
+                ecu = Ecu(db, cal, system, com=com, diagnoser=_diagnoser(system, cal, core))
+                rec = _Recorder(ecu)
+                for t in ticks:
+                    ecu.diagnose(t)
+                out[core][system] = rec.trace(ecu)
+    return {core: {system: out[core][system] for system in systems} for core in cores}
 
 
 def _diagnoser(system: int, calibration: dict, core: str):

@@ -99,9 +99,12 @@ class Progress:
 
 
 def execute(jobs: list[Job], report_dir: Path, calibration: dict, workers: int = 2,
-            scheduler: str | None = None, bar=None, on_traces=None) -> tuple[list[dict], list[dict]]:
+            scheduler: str | None = None, bar=None, on_traces=None,
+            run=None) -> tuple[list[dict], list[dict]]:
     """Run the jobs not yet in ``report_dir/rows``; returns (rows of all jobs, failures).
-    ``on_traces(job, traces)`` gets the traces of each job that draws figures."""
+    ``on_traces(job, traces)`` gets the traces of each job that draws figures. ``run(job,
+    calibration)`` computes a job's {"rows", "traces"} (by default run_job, an evaluation's)."""
+    run = run or run_job
     rows_dir = report_dir / "rows"
     rows_dir.mkdir(parents=True, exist_ok=True)
     have = done_rows(rows_dir, jobs)
@@ -128,16 +131,16 @@ def execute(jobs: list[Job], report_dir: Path, calibration: dict, workers: int =
         progress.step(True)
 
     if todo and scheduler:
-        _on_dask(todo, calibration, scheduler, finished)
+        _on_dask(todo, calibration, scheduler, finished, run)
     elif todo:
-        _on_pool(todo, calibration, workers, finished)
+        _on_pool(todo, calibration, workers, finished, run)
     rows = [r for j in jobs if j.id in have for r in have[j.id]]
     return rows, failures
 
 
-def _on_pool(todo: list[Job], calibration: dict, workers: int, finished) -> None:
+def _on_pool(todo: list[Job], calibration: dict, workers: int, finished, run) -> None:
     pool = ProcessPoolExecutor(max_workers=workers)
-    pending = {pool.submit(run_job, j, calibration): j for j in todo}
+    pending = {pool.submit(run, j, calibration): j for j in todo}
     try:
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -155,13 +158,13 @@ def _on_pool(todo: list[Job], calibration: dict, workers: int, finished) -> None
     pool.shutdown()
 
 
-def _on_dask(todo: list[Job], calibration: dict, scheduler: str, finished) -> None:
+def _on_dask(todo: list[Job], calibration: dict, scheduler: str, finished, run) -> None:
     """A worker that dies takes its jobs to another (the scheduler's allowed failures); a
     job that raises is not run again, since it would raise again."""
     from distributed import Client, as_completed
     with Client(scheduler, timeout="20s") as client:
         cal = client.scatter(calibration, broadcast=True)
-        futures = {client.submit(run_job, j, cal, key=f"truck-job-{j.id}", retries=0): j
+        futures = {client.submit(run, j, cal, key=f"truck-job-{j.id}", retries=0): j
                    for j in todo}
         try:
             for f in as_completed(futures):

@@ -78,3 +78,20 @@ def test_an_unknown_core_is_a_usage_error():
 @pytest.fixture(autouse=True, scope="module")
 def _built():
     make("core")
+
+
+def test_the_equivalence_tool_compares_the_three_cores_tick_for_tick(tmp_path):
+    """bench/equivalence.py's comparison on a 60 s f_pe run: the double build is the
+    Python bit for bit, the float build takes the same decisions."""
+    from bench.equivalence import compare_job, summary
+    from bench.plan import Study, expand
+    (tmp_path / "s.toml").write_text(SCENARIO.replace("duration_s = 90", "duration_s = 60"))
+    (job,) = expand(Study("t", [1, 3], [tmp_path / "s.toml"], [2], figures=False), "x")
+    rows = compare_job(job, load_calibration())["rows"]
+    assert [r["system"] for r in rows] == [1, 3]
+    for r in rows:
+        assert r["ticks"] == 4801 and r["double_max_rel"] == 0.0
+        assert r["double_same_ticks"] and r["double_same_dtcs"] and r["float_same_dtcs"]
+        assert r["float_same_final"] and r["float_onset_missing"] == 0 and r["float_onsets"]
+    s1 = summary(rows)[0]
+    assert s1["runs"] == 1 and s1["onset_diffs"] == {"0": len(rows[0]["float_onsets"])}
