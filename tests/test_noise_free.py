@@ -5,7 +5,8 @@ The thresholds are calibrated on fault-free runs of the same plant, so a fixed e
 an ECU equation would be absorbed into nu and J. Here the plant drives all of FTP75
 (every gear) with all noise powers at zero; its frames are encoded and decoded as on
 the bus, and the three systems run on the decoded ticks (the ECU never feeds back into
-the plant, so one run serves all three).
+the plant, so one run serves all three), on the Python reference and on the C core's
+double and float32 builds (--core c, c-float).
 
 Tolerances, per test and gear (u = u_gb(gear), the half-LSB q of each DBC signal):
 q_w = 0.01 rad/s (w_gb), q_T = 0.025 N m (T_em), q_U = 0.01 V (U_em, U_em_control),
@@ -90,9 +91,13 @@ def drive():
     return com, ticks, float(np.abs(run["SoC_est"] - run["SoC"]).max())
 
 
-def _run(com, ticks, system: int, cal: dict):
+def _run(com, ticks, system: int, cal: dict, core: str = "python"):
     signal_message = {s.name: m.name for m in com.messages for s in m.signals}
-    d = create(system, cal, signal_message, cal["com"]["tick_period"])
+    if core == "python":
+        d = create(system, cal, signal_message, cal["com"]["tick_period"])
+    else:
+        from ecu_diag.core.library import diagnoser
+        d = diagnoser(system, cal, core)
     state, usable = d.init_state(), frozenset(com.names)
     r, valid, gear = [], [], []
     for t in ticks:
@@ -103,9 +108,9 @@ def _run(com, ticks, system: int, cal: dict):
     return d.test_names, np.array(r), np.array(valid, dtype=bool), np.array(gear)
 
 
-def _excess(com, ticks, soc_err, system, cal) -> list[str]:
+def _excess(com, ticks, soc_err, system, cal, core: str = "python") -> list[str]:
     """Each (test, gear) whose largest valid |r| exceeds its tolerance, with the figures."""
-    names, r, valid, gear = _run(com, ticks, system, cal)
+    names, r, valid, gear = _run(com, ticks, system, cal, core)
     out = []
     for k, test in enumerate(names):
         for g in np.unique(gear[valid[:, k]]):
@@ -123,12 +128,13 @@ def test_the_run_covers_every_gear_and_soc_est_follows_the_soc(drive):
     assert soc_err < 1e-3
 
 
+@pytest.mark.parametrize("core", ["python", "c", "c-float"])
 @pytest.mark.parametrize("system", [1, 2, 3])
-def test_every_valid_residual_stays_within_its_physical_tolerance_without_noise(drive, system):
+def test_every_valid_residual_stays_within_its_physical_tolerance_without_noise(drive, system, core):
     com, ticks, soc_err = drive
-    names, r, valid, _ = _run(com, ticks, system, CAL)
+    names, r, valid, _ = _run(com, ticks, system, CAL, core)
     assert valid.any(axis=0).all(), "every test is valid somewhere on FTP75"
-    assert _excess(com, ticks, soc_err, system, CAL) == []
+    assert _excess(com, ticks, soc_err, system, CAL, core) == []
 
 
 @pytest.mark.parametrize("system, key, factor", [
