@@ -83,7 +83,7 @@ SYSTEMS    := 1 2 3
 FW_IMAGES  := $(FW_OUT)/core_selftest.elf $(FW_OUT)/core_trace.elf \
               $(foreach n,$(SYSTEMS),$(FW_OUT)/core_system$(n).elf)
 FW_HOST    := $(FW_OUT)/core_trace_host $(foreach n,$(SYSTEMS),$(FW_OUT)/core_system$(n)_host)
-FW_COST    := $(foreach n,$(SYSTEMS),$(FW_OUT)/core_system$(n)_cost.elf)
+FW_COST    := $(foreach n,$(SYSTEMS),$(FW_OUT)/core_system$(n)_cost.elf $(FW_OUT)/core_system$(n)_cost_host)
 TRACE_SRC  := $(CORE)/tests/core_trace.c
 TRACE_DEPS := $(TRACE_SRC) $(CORE)/tests/frame_file.h $(CORE)/tests/frame_io.h
 ECU_SRC    := $(CORE)/tests/core_ecu.c
@@ -136,6 +136,11 @@ $(FW_OUT)/core_system%_cost.elf: $(FW_DEPS) $(ECU_DEPS)
 	@mkdir -p $(@D)
 	$(FW_CC) $(FW_CFLAGS) -DCORE_SYSTEM=$* -DCORE_COST $(CORE_INC) $(FW_LDFLAGS) -o $@ $(FW)/startup.c $(ECU_SRC) $(CORE_SRC) -lm
 
+$(FW_OUT)/core_system%_cost_host: $(CORE_DEPS) $(ECU_DEPS)
+	$(call need,$(CORE_CC),gcc)
+	@mkdir -p $(@D)
+	$(CORE_CC) $(CORE_CFLAGS) -DCORE_FLOAT32 -DCORE_SYSTEM=$* -DCORE_COST $(CORE_INC) -o $@ $(ECU_SRC) $(CORE_SRC) -lm
+
 $(FW_OUT)/core_system%_host: $(CORE_DEPS) $(ECU_DEPS)
 	$(call need,$(CORE_CC),gcc)
 	@mkdir -p $(@D)
@@ -148,6 +153,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_ecu.py --system 1 --json out/bench/ecu_system1.json
 	$(BIN)/python benchmarks/bench_ecu.py --system 2 --json out/bench/ecu_system2.json
 	$(BIN)/python benchmarks/bench_ecu.py --system 3 --json out/bench/ecu_system3.json
+	$(BIN)/python benchmarks/bench_ecu.py --system 3 --core c --json out/bench/ecu_system3_c.json
 	$(BIN)/python benchmarks/bench_loop.py --duration 600 --repeat 3 --json out/bench/loop.json
 	$(BIN)/python benchmarks/bench_loop.py --realtime --duration 60 --json out/bench/loop_realtime.json
 	$(BIN)/truck-bench complexity --json out/bench/complexity.json

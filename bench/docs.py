@@ -101,7 +101,7 @@ def collect_benchmarks(folder: Path) -> dict:
         raise ValueError(f"--benchmarks {folder}: no benchmark JSON files in it")
     if len(machines) > 1:
         raise ValueError(f"--benchmarks {folder}: the files come from different machines")
-    out["ecu"] = sorted(out.get("ecu", []), key=lambda r: r["system"])
+    out["ecu"] = sorted(out.get("ecu", []), key=lambda r: (r["system"], r.get("core", "python")))
     return {"machine": json.loads(machines.pop()), **out}
 
 
@@ -183,7 +183,7 @@ def statistics(rows: list[dict] | None, section: str, source: Path = EVALUATION)
 
 def _ecu_p99(bench: dict | None, system: int) -> str:
     for rec in (bench or {}).get("ecu", []):
-        if rec["system"] == system:
+        if rec["system"] == system and rec.get("core", "python") == "python":
             return f"{rec['p99_us']:.0f} µs"
     return "–"
 
@@ -337,8 +337,11 @@ def benchmarks(bench: dict | None) -> str:
                  f"| plant peak memory (`bench_plant.py`) | {p['peak_rss_mb']:.0f} MB RSS | "
                  f"{p['targets']['peak_rss_mb']} |"]
     for e in bench.get("ecu", []):
-        rows.append(f"| ECU cost per tick, System {e['system']} ({e['tests']} tests; receive, "
-                    f"check, decode, diagnose, encode; `bench_ecu.py --system {e['system']}`) | "
+        core = e.get("core", "python")
+        on = "" if core == "python" else f" on the C core (`{core}`)"
+        flag = "" if core == "python" else f" --core {core}"
+        rows.append(f"| ECU cost per tick, System {e['system']}{on} ({e['tests']} tests; receive, "
+                    f"check, decode, diagnose, encode; `bench_ecu.py --system {e['system']}{flag}`) | "
                     f"p50 {e['p50_us']:.0f} µs, p99 {e['p99_us']:.0f} µs, max {e['max_us']:.0f} "
                     f"µs over {e['ticks']} ticks | {e['target']} |")
     if "loop" in bench:
@@ -404,17 +407,19 @@ def firmware(record: dict | None) -> str:
                 f"--json out/bench/firmware.json`, then `make docs`.*\n")
     rows = [f"On {record['frames']} (`benchmarks/bench_firmware.py`; {_machine(record)}). "
             f"Instructions: SysTick under QEMU `-icount shift=0`, {record['instructions_per_count']} "
-            "instructions a count; host: callgrind, x86-64, the float build.", "",
+            "instructions a count; host: callgrind, x86-64, and CLOCK_MONOTONIC, the float "
+            f"build, medians of {record.get('repeat', 1)} runs.", "",
             "| system | flash | RAM (core) | state (application's) | stack a tick | "
             "M4 instructions a step p50 / p99 / max | M4 instructions of Com a tick p50 / max | "
-            "x86 instructions a step (mean) |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "x86 instructions a step (mean) | host step p50 / p99 |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in record["rows"]:
         rows.append(f"| {r['system']} | {r['flash_bytes']} B | {r['ram_bytes']} B | "
                     f"{r['state_bytes']} B | {max(r['stack_step_bytes'], r['stack_com_bytes'])} B "
                     f"(step {r['stack_step_bytes']}, Com {r['stack_com_bytes']}) | "
                     f"{r['m4_step_p50']} / {r['m4_step_p99']} / {r['m4_step_max']} | "
-                    f"{r['m4_com_p50']} / {r['m4_com_max']} | {r['host_x86_per_tick']} |")
+                    f"{r['m4_com_p50']} / {r['m4_com_max']} | {r['host_x86_per_tick']} | "
+                    f"{r['host_step_p50_us']} / {r['host_step_p99_us']} µs |")
     return "\n".join(rows) + "\n"
 
 

@@ -1,6 +1,6 @@
 """Benchmark: the ECU's cost per tick -- receive from a python-can bus, check, decode,
 assemble, run the diagnoser slot, encode its frames -- p50 and p99 in microseconds.
-Target: p99 < 1 ms in CPython."""
+Target: p99 < 1 ms in CPython; with the C core (--core c), System 3 p99 <= 200 us."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import can
 
 from bench.docs import write_figures
 from ecu_diag.calibration import load_calibration
+from ecu_diag.core import CORES
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import from_cycle
@@ -24,6 +25,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=300.0, help="simulated seconds of FTP75")
     ap.add_argument("--system", type=int, default=1, choices=(1, 2, 3))
+    ap.add_argument("--core", choices=CORES, default="python", help="the diagnosis core")
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
     args = ap.parse_args()
     db = load_database()
@@ -34,7 +36,12 @@ def main() -> None:
         k = sim.k
         row = sim.step()
         ticks.append(pub.frames(k, row[0], row))
-    ecu = Ecu(db, load_calibration(), args.system)
+    cal = load_calibration()
+    diagnoser = None
+    if args.core != "python":
+        from ecu_diag.core.library import diagnoser as c_diagnoser
+        diagnoser = c_diagnoser(args.system, cal, args.core)
+    ecu = Ecu(db, cal, args.system, diagnoser=diagnoser)
     costs = []
     with can.Bus(interface="virtual", channel="bench-ecu") as tx, \
          can.Bus(interface="virtual", channel="bench-ecu") as rx:
@@ -48,14 +55,17 @@ def main() -> None:
             costs.append((time.perf_counter() - t0) * 1e6)
     costs.sort()
     p = lambda q: costs[min(len(costs) - 1, int(q * len(costs)))]   # noqa: E731
-    print(f"ECU system {args.system} ({ecu.diagnoser.n_tests} tests), {len(costs)} ticks")
+    target = "p99 <= 200 us" if args.core != "python" else "p99 < 1 ms"
+    print(f"ECU system {args.system} ({ecu.diagnoser.n_tests} tests, {args.core} core), "
+          f"{len(costs)} ticks")
     print(f"cost per tick: p50 {p(0.50):.0f} us, p99 {p(0.99):.0f} us, "
-          f"max {costs[-1]:.0f} us, mean {statistics.mean(costs):.0f} us (target p99 < 1000 us)")
+          f"max {costs[-1]:.0f} us, mean {statistics.mean(costs):.0f} us (target {target})")
     write_figures(args.json, "ecu", {
-        "system": args.system, "tests": ecu.diagnoser.n_tests, "sim_s": args.seconds,
+        "system": args.system, "core": args.core, "tests": ecu.diagnoser.n_tests,
+        "sim_s": args.seconds,
         "ticks": len(costs), "p50_us": round(p(0.50), 1), "p99_us": round(p(0.99), 1),
         "max_us": round(costs[-1], 1), "mean_us": round(statistics.mean(costs), 1),
-        "target": "p99 < 1 ms"})
+        "target": target})
 
 
 if __name__ == "__main__":

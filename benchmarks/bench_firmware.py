@@ -18,6 +18,9 @@ on the Cortex-M4.
   step and each frame's com_receive: 40 instructions a count. callgrind counts the host
   float build's x86 instructions in ``systemN_step`` less its reporting call (the program's
   printing), as a mean per tick.
+- Time on the host: ``core_systemN_cost_host`` (the float build with -DCORE_COST) reads
+  CLOCK_MONOTONIC around each step; p50 and p99 of each run, the median of ``--repeat``
+  runs (target: p99 <= 5 us).
 
 The input is a recorded fault run's frames: ``--frames FILE`` (python -m ecu_diag.core.frames),
 or 70 s of FTP75 with +20 V on U_batt sensor a from 30 s, recorded here.
@@ -143,6 +146,18 @@ def qemu_costs(system: int, frames: Path) -> dict:
             "step_max": step[-1], "com_p50": q(com, 0.5), "com_max": com[-1]}
 
 
+def host_times(system: int, frames: Path, repeat: int) -> dict:
+    """The step's p50 and p99 [us] on the host, each the median over ``repeat`` runs."""
+    p50, p99 = [], []
+    for _ in range(repeat):
+        out = _run([str(FIRMWARE / f"core_system{system}_cost_host"), frames.name], frames.parent).stdout
+        ns = sorted(int(ln.split()[3]) for ln in out.splitlines() if ln.startswith("cost "))
+        p50.append(ns[len(ns) // 2] / 1000.0)
+        p99.append(ns[min(len(ns) - 1, int(0.99 * len(ns)))] / 1000.0)
+    return {"host_step_p50_us": round(statistics.median(p50), 3),
+            "host_step_p99_us": round(statistics.median(p99), 3)}
+
+
 def callgrind(system: int, frames: Path) -> int | None:
     """x86 instructions of every step of the run on the host float build, less the
     reporting call's, or None without valgrind."""
@@ -165,6 +180,7 @@ def callgrind(system: int, frames: Path) -> int | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--frames", type=Path, help="a frame file (default: a 70 s fault run, recorded)")
+    ap.add_argument("--repeat", type=int, default=5, help="host timing runs (default 5)")
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the figures there too")
     args = ap.parse_args()
     _run(["make", "--no-print-directory", "-s", "firmware", "firmware-objects"], ROOT)
@@ -180,20 +196,24 @@ def main() -> None:
             row = {"system": n, **sizes(n), "stack_step_bytes": step_stack,
                    "stack_com_bytes": com_stack, "stack_path": step_path,
                    "external": sorted(ext | com_ext), **{f"m4_{k}": v for k, v in cost.items()},
-                   "host_x86_per_tick": None if host is None else round(host / cost["ticks"])}
+                   "host_x86_per_tick": None if host is None else round(host / cost["ticks"]),
+                   **host_times(n, frames, args.repeat)}
             rows.append(row)
             print(f"system {n}: flash {row['flash_bytes']} B, RAM {row['ram_bytes']} B and "
                   f"{row['state_bytes']} B of state, stack "
                   f"{max(step_stack, com_stack)} B (step {step_stack}, com_receive {com_stack}); "
                   f"Cortex-M4 instructions a step p50 {cost['step_p50']}, p99 {cost['step_p99']}, "
                   f"max {cost['step_max']}; Com a tick p50 {cost['com_p50']}, max {cost['com_max']}; "
-                  f"host x86 {row['host_x86_per_tick']} a step (target: System 3 <= 10 000)")
+                  f"host x86 {row['host_x86_per_tick']} a step (target: System 3 <= 10 000); "
+                  f"host step p50 {row['host_step_p50_us']} us, p99 {row['host_step_p99_us']} us "
+                  f"(target p99 <= 5 us)")
         if dynamic:
             print(f"frames not static: {', '.join(sorted(dynamic))}")
     write_figures(args.json, "firmware", {
         "rows": rows, "frames": "70 s FTP75, f_U_batt_sens_a +20 V from 30 s" if not args.frames
         else str(args.frames), "instructions_per_count": INSTRUCTIONS_PER_COUNT,
-        "target": "System 3 <= 10 000 instructions a tick"})
+        "repeat": args.repeat,
+        "target": "System 3 <= 10 000 instructions a tick; host step p99 <= 5 us"})
 
 
 if __name__ == "__main__":

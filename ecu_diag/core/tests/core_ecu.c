@@ -19,10 +19,15 @@
  *   cost TICK com step
  *
  * Under QEMU with -icount shift=0 (one instruction per ns of virtual time) and the
- * MPS2-AN386's 25 MHz core clock, a count is 40 instructions.
+ * MPS2-AN386's 25 MHz core clock, a count is 40 instructions. On the host (not __arm__) a
+ * count is a nanosecond of CLOCK_MONOTONIC.
  *
  * Exit status 0; 1 when the file cannot be read or is not of the format; 2 on a wrong
  * command line. Static memory only; the loop stops after FRAME_FILE_MAX_RECORDS frames. */
+#if defined(CORE_COST) && !defined(__arm__)
+#define _POSIX_C_SOURCE 199309L             /* clock_gettime */
+#include <time.h>
+#endif
 #include <stdio.h>
 
 #include "calibration.h"
@@ -58,7 +63,32 @@ static diag_outputs_t outputs;
 static char line[LINE_CHARS];
 static int64_t current_tick;
 
-#ifdef CORE_COST
+#if defined(CORE_COST) && !defined(__arm__)
+/* the host: nanoseconds of the monotonic clock */
+static uint32_t cost_empty;
+
+static uint32_t cost_now(void)
+{
+    struct timespec t;
+    (void)clock_gettime(CLOCK_MONOTONIC, &t);
+    return (uint32_t)((uint64_t)t.tv_sec * 1000000000u + (uint64_t)t.tv_nsec);
+}
+
+static void cost_start(void)
+{
+    const uint32_t a = cost_now();
+    cost_empty = cost_now() - a;
+}
+
+static uint32_t cost_since(uint32_t start)
+{
+    const uint32_t d = cost_now() - start;
+    return d > cost_empty ? d - cost_empty : 0u;
+}
+
+#define COST_NOW() cost_now()
+static uint32_t cost_com;
+#elif defined(CORE_COST)
 /* the Cortex-M4's SysTick: control, reload and current value (counting down, 24 bits) */
 #define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
 #define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
@@ -83,7 +113,11 @@ static uint32_t cost_since(uint32_t start)
     const uint32_t d = (start - SYST_CVR) & SYST_MASK;
     return d > cost_empty ? d - cost_empty : 0u;
 }
-#else
+
+#define COST_NOW() SYST_CVR
+#endif
+
+#ifndef CORE_COST
 static char *put_hex32(char *p, uint32_t x)
 {
     static const char hex[] = "0123456789abcdef";
@@ -127,7 +161,7 @@ static void diagnose(const com_tick_t *t)
 {
     current_tick = t->tick;
 #ifdef CORE_COST
-    const uint32_t start = SYST_CVR;
+    const uint32_t start = COST_NOW();
     SYSTEM_STEP(&CORE_CALIBRATION, &state, t->values, diag_usable(t->timed_out), &outputs,
                 NULL, NULL);
     const uint32_t step = cost_since(start);
@@ -154,7 +188,7 @@ static void on_record(void *ctx, long index, const uint8_t *record)
     const uint8_t flags = record[5];
     const uint8_t dlc = record[4] <= FRAME_RECORD_DATA ? record[4] : FRAME_RECORD_DATA;
 #ifdef CORE_COST
-    const uint32_t start = SYST_CVR;
+    const uint32_t start = COST_NOW();
 #endif
     const int32_t n = com_receive(&com, le32(record), (flags & FRAME_FLAG_EXTENDED) != 0u,
                                   (flags & FRAME_FLAG_REMOTE) != 0u,
