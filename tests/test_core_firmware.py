@@ -3,8 +3,9 @@ board with the strict flags, QEMU runs them, the self-test passes on the target,
 trace of a recorded fault run's raw frames on the target equals the host float build's
 line for line, with the Python's CRC verdicts and the Python's decoded values.
 
-The cross compiler and QEMU are required (``.ci/run`` installs them): without one, each
-test fails with one line naming the package."""
+Without the cross compiler or QEMU the tests that need them are skipped, the reason
+naming the package to install; ``.ci/run`` installs them and sets FIRMWARE_REQUIRED=1,
+under which a missing tool fails the tests instead."""
 
 from __future__ import annotations
 
@@ -47,8 +48,10 @@ def missing_tool(path: str | None = None) -> str | None:
 
 def _require_tools() -> None:
     line = missing_tool()
-    if line:
+    if line and os.environ.get("FIRMWARE_REQUIRED") == "1":
         pytest.fail(line, pytrace=False)
+    if line:
+        pytest.skip(line)
 
 
 def _make(*args: str) -> subprocess.CompletedProcess:
