@@ -400,6 +400,38 @@ def complexity(bench: dict | None) -> str:
     return "\n".join(rows) + "\n"
 
 
+FIRMWARE_ROW_KEYS = ("system", "flash_bytes", "ram_bytes", "state_bytes", "stack_step_bytes",
+                     "stack_com_bytes", "m4_step_p50", "m4_step_p99", "m4_step_max", "m4_com_p50",
+                     "m4_com_max", "host_x86_per_tick", "host_step_p50_us", "host_step_p99_us")
+EQUIVALENCE_KEYS = ("system", "runs", "ticks", "double_max_rel", "double_same", "float_same_dtcs",
+                    "float_same_final", "onset_diffs", "onset_missing", "isolation_diffs",
+                    "candidate_ticks", "max_dTJ_small", "max_dTJ_rel_beyond", "max_dTJ")
+
+
+def check_firmware(rec, path: Path) -> dict:
+    """A benchmarks/bench_firmware.py --json record with what the table reads."""
+    if (not isinstance(rec, dict) or rec.get("benchmark") != "firmware"
+            or not isinstance(rec.get("rows"), list) or not rec["rows"]
+            or not all(k in rec for k in ("frames", "instructions_per_count", "machine"))):
+        raise ValueError(f"{path}: not a record of benchmarks/bench_firmware.py --json")
+    for i, r in enumerate(rec["rows"]):
+        missing = [k for k in FIRMWARE_ROW_KEYS if not isinstance(r, dict) or k not in r]
+        if missing:
+            raise ValueError(f"{path}: row {i} has no {', '.join(missing)}")
+    return rec
+
+
+def check_equivalence(summary, path: Path) -> list[dict]:
+    """The summary of a truck-bench equivalence report with what the table reads."""
+    if not isinstance(summary, list) or not summary:
+        raise ValueError(f"{path}: not the summary of a truck-bench equivalence report.json")
+    for i, s in enumerate(summary):
+        missing = [k for k in EQUIVALENCE_KEYS if not isinstance(s, dict) or k not in s]
+        if missing:
+            raise ValueError(f"{path}: summary line {i} has no {', '.join(missing)}")
+    return summary
+
+
 def firmware(record: dict | None) -> str:
     """The C core per system on the Cortex-M4F (benchmarks/bench_firmware.py)."""
     if not record:
@@ -511,17 +543,12 @@ def run(root: Path | None = None, evaluation: Path | None = None,
                          "--benchmarks, --firmware and --equivalence")
     if equivalence_json:
         rec = _read_json(equivalence_json)
-        if not isinstance(rec, dict) or not isinstance(rec.get("summary"), list):
-            raise ValueError(f"--equivalence {equivalence_json}: not a report.json of "
-                             "truck-bench equivalence")
+        check_equivalence(rec.get("summary") if isinstance(rec, dict) else None, equivalence_json)
         (root / EQUIVALENCE).parent.mkdir(parents=True, exist_ok=True)
         (root / EQUIVALENCE).write_text(json.dumps(rec["summary"], indent=1) + "\n")
         print(f"{EQUIVALENCE}: the summary of {equivalence_json}")
     if firmware_json:
-        rec = _read_json(firmware_json)
-        if not isinstance(rec, dict) or rec.get("benchmark") != "firmware" or "rows" not in rec:
-            raise ValueError(f"--firmware {firmware_json}: not a record of "
-                             "benchmarks/bench_firmware.py --json")
+        rec = check_firmware(_read_json(firmware_json), firmware_json)
         (root / FIRMWARE).parent.mkdir(parents=True, exist_ok=True)
         (root / FIRMWARE).write_text(json.dumps(rec, indent=1) + "\n")
         print(f"{FIRMWARE}: copied from {firmware_json}")
@@ -541,8 +568,10 @@ def run(root: Path | None = None, evaluation: Path | None = None,
     bench = _read_json(root / BENCHMARKS) if (root / BENCHMARKS).exists() else None
     robust_rows = (check_rows(_read_json(root / ROBUSTNESS), root / ROBUSTNESS)
                    if (root / ROBUSTNESS).exists() else None)
-    fw = _read_json(root / FIRMWARE) if (root / FIRMWARE).exists() else None
-    eq = _read_json(root / EQUIVALENCE) if (root / EQUIVALENCE).exists() else None
+    fw = (check_firmware(_read_json(root / FIRMWARE), root / FIRMWARE)
+          if (root / FIRMWARE).exists() else None)
+    eq = (check_equivalence(_read_json(root / EQUIVALENCE), root / EQUIVALENCE)
+          if (root / EQUIVALENCE).exists() else None)
     blocks = renderers(rows, bench, robust_rows, fw, eq)
     stale = 0
     for page in pages(root):

@@ -1,7 +1,8 @@
 """The C core against the Python reference on whole runs (docs/core.md, Equivalence):
-every scenario of scenarios/paper on seeds 1-3 and fault-free FTP75 on seeds 1-10, each
-system on the Python, the C double build and the C float32 build, on the same decoded
-ticks (bench.loop.run_cores), with each system's evaluation noise.
+every scenario of scenarios/paper on seeds 1-3 (on each system that has its fault) and
+fault-free FTP75 on seeds 1-10 (on all three), each system on the Python, the C double
+build and the C float32 build, on the same decoded ticks (bench.loop.run_cores), with each
+system's evaluation noise.
 
 For each run and system, a row:
 
@@ -32,10 +33,10 @@ import numpy as np
 from bench.loop import Trace, run_cores
 from bench.plan import Study, expand
 from bench.runner import execute, job_calibration
+from ecu_diag.core import CORES
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "scenarios" / "paper"
-CORES = ("python", "c", "c-float")
 
 
 def studies() -> list[Study]:

@@ -78,7 +78,8 @@ def code_digest() -> str:
     h = hashlib.sha1()
     for pkg in ("truckbus", "plant_sim", "ecu_diag", "bench", "dbc"):
         for f in sorted((root / pkg).rglob("*")):
-            if f.suffix in (".py", ".toml", ".csv", ".dbc") and "__pycache__" not in f.parts:
+            if (f.suffix in (".py", ".toml", ".csv", ".dbc", ".c", ".h")
+                    and "__pycache__" not in f.parts):
                 h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
     return h.hexdigest()
 

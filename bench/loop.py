@@ -15,6 +15,7 @@ import numpy as np
 
 from ecu_diag.calibration import load_calibration
 from ecu_diag.com import Com, Tick
+from ecu_diag.core.library import diagnoser
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import Scenario
@@ -111,20 +112,12 @@ def run_cores(scenario: Scenario, systems, calibration: dict | None = None,
         com, ticks = decode_run(seen, cal["com"]["timeout_ticks"])
         for system in group:
             for core in cores:
-                ecu = Ecu(db, cal, system, com=com, diagnoser=_diagnoser(system, cal, core))
+                ecu = Ecu(db, cal, system, com=com, diagnoser=diagnoser(system, cal, core))
                 rec = _Recorder(ecu)
                 for t in ticks:
                     ecu.diagnose(t)
                 out[core][system] = rec.trace(ecu)
     return {core: {system: out[core][system] for system in systems} for core in cores}
-
-
-def _diagnoser(system: int, calibration: dict, core: str):
-    """None (the Ecu's own Python system) or the C core's, built for the calibration."""
-    if core == "python":
-        return None
-    from ecu_diag.core.library import diagnoser
-    return diagnoser(system, calibration, core)
 
 
 class _Recorder:

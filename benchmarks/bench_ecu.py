@@ -14,6 +14,7 @@ import can
 from bench.docs import write_figures
 from ecu_diag.calibration import load_calibration
 from ecu_diag.core import CORES
+from ecu_diag.core.library import diagnoser
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import from_cycle
@@ -37,11 +38,7 @@ def main() -> None:
         row = sim.step()
         ticks.append(pub.frames(k, row[0], row))
     cal = load_calibration()
-    diagnoser = None
-    if args.core != "python":
-        from ecu_diag.core.library import diagnoser as c_diagnoser
-        diagnoser = c_diagnoser(args.system, cal, args.core)
-    ecu = Ecu(db, cal, args.system, diagnoser=diagnoser)
+    ecu = Ecu(db, cal, args.system, diagnoser=diagnoser(args.system, cal, args.core))
     costs = []
     with can.Bus(interface="virtual", channel="bench-ecu") as tx, \
          can.Bus(interface="virtual", channel="bench-ecu") as rx:

@@ -87,8 +87,8 @@ def main(argv: list[str] | None = None) -> int:
             raise LogError(f"{args.report}: folder {args.report.parent} does not exist")
         diagnoser = None
         if args.core != "python":                 # the C core, built for this calibration
-            from ecu_diag.core.library import diagnoser as c_diagnoser
-            diagnoser = c_diagnoser(args.system, cal, args.core)
+            from ecu_diag.core.library import diagnoser as core_diagnoser
+            diagnoser = core_diagnoser(args.system, cal, args.core)
         ecu = Ecu(db, cal, args.system, diagnoser=diagnoser)
         if args.command == "run":
             bus = open_bus(args.interface, args.channel, args.bitrate)

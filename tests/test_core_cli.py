@@ -95,3 +95,11 @@ def test_the_equivalence_tool_compares_the_three_cores_tick_for_tick(tmp_path):
         assert r["float_same_final"] and r["float_onset_missing"] == 0 and r["float_onsets"]
     s1 = summary(rows)[0]
     assert s1["runs"] == 1 and s1["onset_diffs"] == {"0": len(rows[0]["float_onsets"])}
+
+
+def test_a_failed_build_says_why_in_its_own_words_not_makes():
+    p = subprocess.CompletedProcess(["make"], 2, "gcc not found: apt-get install gcc\n",
+                                    "make: *** [Makefile:41: out/core/libcore_double.so] Error 1\n")
+    assert library._error(p) == "gcc not found: apt-get install gcc"
+    assert library._error(subprocess.CompletedProcess(["make"], 2, "", "make: *** x\n")) == \
+        "make exited with status 2"

@@ -48,6 +48,7 @@ import pytest
 
 from bench.loop import decoded_ticks
 from ecu_diag.calibration import load_calibration
+from ecu_diag.core.library import diagnoser
 from ecu_diag.systems import create
 from plant_sim.scenario import build
 from plant_sim.sensors import load_sensor_specs
@@ -93,11 +94,8 @@ def drive():
 
 def _run(com, ticks, system: int, cal: dict, core: str = "python"):
     signal_message = {s.name: m.name for m in com.messages for s in m.signals}
-    if core == "python":
-        d = create(system, cal, signal_message, cal["com"]["tick_period"])
-    else:
-        from ecu_diag.core.library import diagnoser
-        d = diagnoser(system, cal, core)
+    d = diagnoser(system, cal, core) or create(system, cal, signal_message,
+                                               cal["com"]["tick_period"])
     state, usable = d.init_state(), frozenset(com.names)
     r, valid, gear = [], [], []
     for t in ticks:

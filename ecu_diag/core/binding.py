@@ -59,7 +59,10 @@ class Core:
         db = load_database()
         layout, _ = build(load_calibration() if calibration is None else calibration, db)
         self.types: dict[str, type] = {}      # every generated struct type by its C name
-        self.calibration = ctypes_type(layout, real, self.types).in_dll(lib, "CORE_CALIBRATION")
+        try:
+            self.calibration = ctypes_type(layout, real, self.types).in_dll(lib, "CORE_CALIBRATION")
+        except ValueError:
+            raise CoreNotBuilt(f"{path}: has no CORE_CALIBRATION; run make core") from None
         dl, rf, val = (ctypes.POINTER(self.types[n]) for n in
                        ("core_driveline_t", "core_residual_filter_t", "core_validity_t"))
         messages, values = com_layout(db)
@@ -123,7 +126,11 @@ class Core:
                                     ctypes.c_void_p]),
         }
         for name, (restype, argtypes) in signatures.items():
-            f = getattr(lib, name)
+            try:
+                f = getattr(lib, name)
+            except AttributeError:
+                raise CoreNotBuilt(f"{path}: has no {name}, built from older sources; "
+                                   "run make core") from None
             f.restype, f.argtypes = restype, argtypes
         # the Python module-level functions of ecu_diag.truck_model, one for one
         self.battery_current = lib.truck_model_battery_current

@@ -7,80 +7,97 @@ Any other calibration (``--calibration FILE``, or an evaluation study's robust/n
 switch) gets libraries of its own: its generated files are written to
 ``out/core/cal-<hash>/generated`` (the hash of its calibration.c, so a library is never
 used with another calibration's numbers) and built there by ``make core`` with
-``CORE_GEN`` and ``CORE_OUT``, once; a lock keeps parallel workers from building one
-twice. Building needs the source checkout's Makefile and gcc; without them the error says
-so in one line.
+``CORE_GEN`` and ``CORE_OUT``. Each process runs ``make core`` for the directory it loads
+once, under a lock (a no-op when the library is newer than the sources, the generated
+files and the headers), so a library is never older than the C it comes from and
+parallel workers never build one twice. Building needs the source checkout's Makefile,
+make and gcc; without them an existing library is used as it is, and a missing one is an
+error of one line.
 """
 
 from __future__ import annotations
 
 import fcntl
 import hashlib
+import json
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
-from ecu_diag.core import NUMERIC
+from ecu_diag.core import CORES, NUMERIC
 from ecu_diag.core.binding import LIBRARIES, Core, CoreNotBuilt
 from ecu_diag.core.generate import GENERATED, render
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _build(files: dict[str, str], directory: Path) -> None:
-    """Write ``files`` into directory/generated and build its libraries there."""
-    if not (ROOT / "Makefile").is_file():
-        raise CoreNotBuilt(f"the C core for this calibration is built from the source "
-                           f"checkout's Makefile, which {ROOT} does not have")
+def _error(p: subprocess.CompletedProcess) -> str:
+    """The line that says why make failed: the last that is not make's own."""
+    lines = [ln for ln in (p.stdout + "\n" + p.stderr).splitlines()
+             if ln.strip() and not ln.startswith("make")]
+    return lines[-1] if lines else f"make exited with status {p.returncode}"
+
+
+def _prepare(directory: Path, files: dict[str, str] | None, numeric: str) -> None:
+    """``make core`` for directory, under its lock (nothing to do when it is up to date):
+    with ``files`` (another calibration's generated files) written into
+    directory/generated first, else the shipped generated files. Without the checkout's
+    Makefile or make, an existing library is used as it is."""
+    library = directory / f"libcore_{numeric}.so"
+    if not (ROOT / "Makefile").is_file() or shutil.which("make") is None:
+        if library.is_file():
+            return
+        raise CoreNotBuilt(f"{library} is not built, and building it needs the source "
+                           f"checkout's Makefile and make (apt-get install make gcc)")
     directory.mkdir(parents=True, exist_ok=True)
+    args = ["make", "--no-print-directory", "-s", "core", f"CORE_OUT={directory}"]
     with open(directory / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        gen = directory / "generated"
-        gen.mkdir(exist_ok=True)
-        for name, text in files.items():
-            if not (gen / name).is_file() or (gen / name).read_text() != text:
-                (gen / name).write_text(text)
+        if files is not None:
+            gen = directory / "generated"
+            gen.mkdir(exist_ok=True)
+            for name, text in files.items():
+                if not (gen / name).is_file() or (gen / name).read_text() != text:
+                    (gen / name).write_text(text)
+            args.append(f"CORE_GEN={gen}")
         env = {k: v for k, v in os.environ.items()
                if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
         try:
-            p = subprocess.run(["make", "--no-print-directory", "-s", "core", f"CORE_GEN={gen}",
-                                f"CORE_OUT={directory}"], cwd=ROOT, env=env,
-                               capture_output=True, text=True, timeout=600)
-        except FileNotFoundError:
-            raise CoreNotBuilt("building the C core for this calibration needs make: "
-                               "apt-get install make gcc") from None
+            p = subprocess.run(args, cwd=ROOT, env=env, capture_output=True, text=True,
+                               timeout=600)
+        except subprocess.TimeoutExpired:
+            raise CoreNotBuilt(f"building the C core in {directory} took more than 600 s") from None
         if p.returncode != 0:
-            last = (p.stdout + p.stderr).strip().splitlines()[-1:] or ["no output"]
-            raise CoreNotBuilt(f"building the C core for this calibration in {directory} "
-                               f"failed: {last[0]}")
+            raise CoreNotBuilt(f"building the C core in {directory} failed: {_error(p)}")
+
+
+_cores: dict[tuple[str, str], Core] = {}       # each calibration's library, once a process
 
 
 def core_for(calibration: dict, numeric: str = "double") -> Core:
     """The host library of ``numeric`` built with ``calibration`` (a load_calibration
-    result), built first where needed."""
-    files = render(calibration)
-    source = files["calibration.c"]
-    shipped = GENERATED / "calibration.c"
-    if shipped.is_file() and shipped.read_text() == source:
-        return _load(LIBRARIES, numeric, source, calibration)
-    directory = LIBRARIES / f"cal-{hashlib.sha256(source.encode()).hexdigest()[:12]}"
-    if not (directory / f"libcore_{numeric}.so").is_file():
-        _build(files, directory)
-    return _load(directory, numeric, source, calibration)
-
-
-_loaded: dict[tuple[Path, str, str], Core] = {}      # each library is loaded once a process
-
-
-def _load(directory: Path, numeric: str, source: str, calibration: dict) -> Core:
-    key = (directory, numeric, source)
-    if key not in _loaded:
-        _loaded[key] = Core(numeric, directory, calibration)
-    return _loaded[key]
+    result), built or brought up to date first."""
+    key = (json.dumps(calibration, sort_keys=True, default=str), numeric)
+    if key not in _cores:
+        files = render(calibration)
+        source = files["calibration.c"]
+        shipped = GENERATED / "calibration.c"
+        if shipped.is_file() and shipped.read_text() == source:
+            directory, own = LIBRARIES, None
+        else:
+            directory = LIBRARIES / f"cal-{hashlib.sha256(source.encode()).hexdigest()[:12]}"
+            own = files
+        _prepare(directory, own, numeric)
+        _cores[key] = Core(numeric, directory, calibration)
+    return _cores[key]
 
 
 def diagnoser(system: int, calibration: dict, core: str):
-    """Diagnosis system ``system`` on ``core`` ("c" or "c-float"), for ecu.Ecu."""
+    """Diagnosis system ``system`` on ``core`` for ecu.Ecu's ``diagnoser``: None for
+    "python" (the Ecu's own Python system), the C core's for "c" and "c-float"."""
+    if core == "python":
+        return None
     if core not in NUMERIC:
-        raise ValueError(f"core: expected one of {', '.join(NUMERIC)}, got {core!r}")
+        raise ValueError(f"core: expected one of {', '.join(CORES)}, got {core!r}")
     return getattr(core_for(calibration, NUMERIC[core]), f"system{system}")()

@@ -54,7 +54,7 @@
 #error "CORE_SYSTEM: 1, 2 or 3"
 #endif
 
-#define LINE_CHARS (64 + CORE_MAX_TESTS * 100)   /* 4 hex reals of at most 24 characters a test */
+#define LINE_CHARS (64 + CORE_MAX_TESTS * 120)   /* 4 hex reals of at most 25 characters a test */
 
 static com_t com;
 static com_tick_t ticks[2];
