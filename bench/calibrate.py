@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ecu_diag.calibration import load_calibration
-from ecu_diag.cusum import cusum_step
+from ecu_diag.equations import cusum_step
 from bench.draws import draw_scenario, load_envelope
 from bench.loop import run_loop, run_shared
 from bench.scenarios import SYSTEM_NOISE, fault_free

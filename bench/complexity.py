@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from dataclasses import fields, is_dataclass
 
 from bench.loop import decoded_ticks
 from ecu_diag.calibration import load_calibration
@@ -13,23 +14,26 @@ from plant_sim.scenario import build
 
 
 def _count_scalars(x) -> int:
-    if isinstance(x, dict):
-        return sum(_count_scalars(v) for v in x.values())
-    if isinstance(x, list):
+    """The scalars (floats, ints, bools) of a state record: its dataclass fields, through
+    the records and lists they hold."""
+    if is_dataclass(x) and not isinstance(x, type):
+        return sum(_count_scalars(getattr(x, f.name)) for f in fields(x))
+    if isinstance(x, (list, tuple)):
         return sum(_count_scalars(v) for v in x)
-    return 1
+    if isinstance(x, (bool, int, float)):
+        return 1
+    raise TypeError(f"a state holds {type(x).__name__}: not a scalar, record or list")
 
 
 def measure(systems=(1, 2, 3), seconds: float = 300.0) -> list[dict]:
     com, stream, _ = decoded_ticks(build("complexity", {"cycle": "ftp75", "seed": 1,
                                                       "duration_s": seconds}))
     cal = load_calibration()
-    signal_message = {s.name: m.name for m in com.messages for s in m.signals}
     rows = []
     for n in systems:
-        d = create(n, cal, signal_message, cal["com"]["tick_period"])
+        d = create(n, cal, com.signal_bit, cal["com"]["tick_period"])
         state = d.init_state()
-        usable = frozenset(com.names)
+        usable = com.all_messages
         costs = []
         for t in stream:
             t0 = time.perf_counter()

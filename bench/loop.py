@@ -128,7 +128,7 @@ class _Recorder:
         ecu.tick_listeners.append(self.take)
 
     def take(self, tick: int, o) -> None:
-        self.rows.append((tick, [(x["r"], x["T"], x["valid"], x["alarm"], x["bound"])
+        self.rows.append((tick, [(x.r, x.T, x.valid, x.alarm, x.bound)
                                  for x in o.tests], o.candidates, o.gear))
 
     def trace(self, ecu: Ecu) -> Trace:

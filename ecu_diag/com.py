@@ -27,12 +27,19 @@ def _getter(keys: list[str]):
     return get if len(keys) > 1 else (lambda d: (get(d),))
 
 
+def signal_bits(messages) -> dict[str, int]:
+    """Each plant signal's message as a usable-message bit: 1 << k for message k of
+    ``messages`` (messages_from(db, PLANT)'s order, Com.names')."""
+    return {s.name: 1 << k for k, m in enumerate(messages) for s in m.signals}
+
+
 @dataclass
 class Tick:
     tick: int
     values: dict[str, float]      # latest accepted value of every plant signal
     fresh: frozenset[str]         # messages received in this tick
     timed_out: frozenset[str]     # messages older than the timeout
+    usable: int                   # the messages not timed out, bit k: message k of Com.names
     outage_from: int | None = None  # set after a gap of whole ticks: when it timed out
 
 
@@ -40,6 +47,10 @@ class Com:
     def __init__(self, db, timeout_ticks: int):
         self.messages = messages_from(db, PLANT)
         self.names = [m.name for m in self.messages]
+        # bit k for message k: the usable-message masks the diagnosis systems read
+        self.bits = {name: 1 << k for k, name in enumerate(self.names)}
+        self.all_messages = (1 << len(self.names)) - 1
+        self.signal_bit = signal_bits(self.messages)
         self._ids = {m.name: m.frame_id for m in self.messages}
         self.checker = Checker(self.messages)
         self.other_ids = {m.frame_id for m in db.messages if PLANT not in m.senders}
@@ -114,7 +125,7 @@ class Com:
             columns.update((k, values[k]) for k in self._keys[m.name])
         keys = list(self.values)
         none: frozenset[str] = frozenset()
-        ticks = [Tick(tick, dict(zip(keys, row)), self._all, none)
+        ticks = [Tick(tick, dict(zip(keys, row)), self._all, none, self.all_messages)
                  for tick, row in enumerate(zip(*(columns[k] for k in keys)), start=raw[0])]
         self.values = dict(ticks[-1].values)
         self.ticks = n
@@ -161,7 +172,10 @@ class Com:
             self.checker.last_counter.pop(self._ids[name], None)
         self.ticks += 1
         fresh = self._all if len(frames) == len(self.names) else frozenset(frames)
-        return [Tick(tick, dict(self.values), fresh, frozenset(timed_out),
+        usable = self.all_messages
+        for name in timed_out:
+            usable &= ~self.bits[name]
+        return [Tick(tick, dict(self.values), fresh, frozenset(timed_out), usable,
                      tick - gap - 1 + self.timeout_ticks + 1 if outage else None)]
 
     def _unwrap(self, raw: int) -> int:

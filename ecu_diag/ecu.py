@@ -13,9 +13,12 @@ import can
 from ecu_diag.calibration_schema import COMM_DTC
 from ecu_diag.com import Com, Tick
 from ecu_diag.dem import Dem
+from ecu_diag.diagnoser import TestResult
 from ecu_diag.systems import create as create_system
 from truckbus.codec import Encoder
 from truckbus.dbc import ECU, messages_from
+
+_NO_TEST = TestResult()         # a status frame's slot beyond the system's tests
 
 
 class Ecu:
@@ -29,11 +32,9 @@ class Ecu:
         self.health_every = cc["health_every_ticks"]
         self.com = com or Com(db, cc["timeout_ticks"])
         self.dem = Dem(calibration["dtc"])
-        signal_message = {s.name: m.name for m in self.com.messages for s in m.signals}
-        self.diagnoser = diagnoser or create_system(system, calibration, signal_message, self.dt)
+        self.diagnoser = diagnoser or create_system(system, calibration, self.com.signal_bit, self.dt)
         self.tick_listeners: list = []       # called with (tick, outputs) after every tick
         self.state = self.diagnoser.init_state()
-        self._all_usable = frozenset(self.com.names)
         # per fault: the bitmask of the tests that can see it (its tests' results pass it)
         masks = getattr(self.diagnoser, "masks", [])
         self._tests_of = [sum(1 << k for k, m in enumerate(masks) if m >> i & 1)
@@ -74,13 +75,13 @@ class Ecu:
 
     # -- one tick ------------------------------------------------------------------
     def _run_tick(self, t: Tick) -> list[can.Message]:
-        prev = self.outputs
+        prev = self.outputs.candidates if self.outputs is not None else None
         changed = self.diagnose(t)
         out = []
         if t.tick % self.status_every == 0:
             out += self._status_frames()
             out.append(self._candidates_frame())
-        elif prev is not None and prev.candidates != self.outputs.candidates:
+        elif prev is not None and prev != self.outputs.candidates:
             out.append(self._candidates_frame())
         if t.tick % self.health_every == 0:
             out += self._health_frames()
@@ -96,9 +97,7 @@ class Ecu:
             self.first_tick = t.tick
         self.last_tick = t.tick
         self._comm_lost_by_watchdog = False
-        usable = (frozenset(n for n in self.com.names if n not in t.timed_out) if t.timed_out
-                  else self._all_usable)
-        self.outputs = self.diagnoser.step(self.state, t.values, usable)
+        self.outputs = self.diagnoser.step(self.state, t.values, t.usable)
         for listener in self.tick_listeners:
             listener(t.tick, self.outputs)
         changed = False
@@ -108,7 +107,7 @@ class Ecu:
         faults = getattr(self.diagnoser, "faults", [])
         valid = 0
         for k, x in enumerate(self.outputs.tests):
-            if x["valid"]:
+            if x.valid:
                 valid |= 1 << k
         for i, fault in enumerate(faults):      # a DTC for a single isolated fault
             if self.outputs.candidates == 1 << i:
@@ -132,10 +131,10 @@ class Ecu:
         for n in range(4):
             vals = {}
             for k in (2 * n, 2 * n + 1):
-                t = tests[k] if k < len(tests) else {"valid": 0, "alarm": 0, "T_over_J": 0.0}
-                vals[f"test{k + 1}_valid"] = int(t["valid"])
-                vals[f"test{k + 1}_alarm"] = int(t["alarm"])
-                vals[f"test{k + 1}_T_over_J"] = t["T_over_J"]
+                t = tests[k] if k < len(tests) else _NO_TEST
+                vals[f"test{k + 1}_valid"] = int(t.valid)
+                vals[f"test{k + 1}_alarm"] = int(t.alarm)
+                vals[f"test{k + 1}_T_over_J"] = t.T_over_J
             frames.append(self._send(f"ECU_TEST_STATUS_{n + 1}", vals))
         return frames
 

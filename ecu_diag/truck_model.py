@@ -1,12 +1,10 @@
-"""The ECU's model of the truck's correct behaviour, from its calibration [model].
+"""The ECU's table lookup and the bounds of what the truck off its model puts into a residual.
 
-Small pure functions a fixed-point port maps one to one: lookups with linear
-interpolation, guarded divisions and square roots.
+Small pure functions a fixed-point port maps one to one. The spec's equations
+themselves are in ``ecu_diag.equations``.
 """
 
 from __future__ import annotations
-
-import math
 
 
 def interp(x: float, xs: list[float], ys: list[float]) -> float:
@@ -17,22 +15,6 @@ def interp(x: float, xs: list[float], ys: list[float]) -> float:
         if x <= xs[i]:
             return ys[i - 1] + (ys[i] - ys[i - 1]) * (x - xs[i - 1]) / (xs[i] - xs[i - 1])
     return ys[-1]
-
-
-def filter_gain(dt: float, tau: float) -> float:
-    """Exact discretisation of 1/(tau s + 1) for an input held over dt."""
-    return 1.0 - math.exp(-dt / tau)
-
-
-def battery_current(P: float, E_oc: float, R: float, U_min: float, I_max: float) -> float:
-    """I_batt with I (E_oc - R I) = P, the root near P / E_oc (2.4 with the battery),
-    clipped to |I_batt| <= I_max as (3.5) does without limiting the torque."""
-    if E_oc <= U_min:
-        I = P / U_min
-    else:
-        disc = E_oc * E_oc - 4.0 * R * P
-        I = E_oc / (2.0 * R) if disc < 0.0 else 2.0 * P / (E_oc + math.sqrt(disc))
-    return I_max if I > I_max else (-I_max if I < -I_max else I)
 
 
 def battery_current_bound(I_em: float, w_em: float, I_b: float, E_oc: float, R: float,
@@ -61,3 +43,13 @@ def power_balance_bound(I_b: float, U_b: float, k_i: float, R_pack: float, d_ki:
     k_i and R_pack within (1 +- d): exact, k_i (d_ki |I U| + (1 + d_ki) R_pack d_Ri I^2);
     R_em and k_a do not enter it."""
     return k_i * (d_ki * abs(I_b * U_b) + (1.0 + d_ki) * R_pack * d_Ri * I_b * I_b)
+
+
+def road_bound(dl, m: float, d_m: float, d_Cr: float, grade: float) -> float:
+    """The most a road and a truck off the model put into r~ of (4.2) besides m' w' [N m].
+    That is the force m' g (C_r' cos theta + sin theta) against the model's m g C_r, with
+    m' within m (1 +- d_m), C_r' within C_r (1 +- d_Cr), |sin theta| <= grade and
+    cos theta <= 1: m g ((1 + d_m)(C_r (1 + d_Cr) + grade) - C_r) r_w / (u_em u_final).
+    The low-speed roll k_roll w_w is clipped at the same force. dl: a ``Driveline``."""
+    over = (1.0 + d_m) * (dl.C_r * (1.0 + d_Cr) + grade) - dl.C_r
+    return m * dl.g * over * dl.r_w / dl.u_em_u_f

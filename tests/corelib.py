@@ -6,6 +6,8 @@ for tick."""
 from __future__ import annotations
 
 import collections
+import copy
+import dataclasses
 import functools
 import os
 import subprocess
@@ -17,8 +19,10 @@ from bench.scenarios import SYSTEM_NOISE
 from ecu_diag.calibration import DEFAULT, load_calibration
 from ecu_diag.com import Com, Tick
 from ecu_diag.core.binding import Core
+from ecu_diag.diagnoser import Outputs, TestResult
 from ecu_diag.ecu import Ecu
 from ecu_diag.systems import create
+from ecu_diag.systems.state import Filter
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import build
 from truckbus.dbc import load_database
@@ -29,7 +33,7 @@ CAL = load_calibration()
 DT = CAL["com"]["tick_period"]
 TIMEOUT = CAL["com"]["timeout_ticks"]
 COM_NAMES = Com(DB, TIMEOUT).names
-SIGNAL_MESSAGE = {s.name: m.name for m in Com(DB, TIMEOUT).messages for s in m.signals}
+SIGNAL_BIT = Com(DB, TIMEOUT).signal_bit
 DOUBLE_RTOL = 1e-9                      # relative, and absolute near zero
 KEYS = ("r", "T", "T_over_J", "bound")
 TIMEOUT_RUN_TICKS = 6400                # the timeout run: 80 s of the f_batt_sc run
@@ -106,17 +110,19 @@ class Runs:
         return tuple(self._plant(None if name == "fault_free" else name)[1])
 
 
-def usable(t: Tick) -> frozenset[str]:
-    return frozenset(COM_NAMES) - t.timed_out         # as ecu.Ecu.diagnose
+def snapshot(o) -> Outputs:
+    """A copy of a step's Outputs (the system writes its own in place): plain floats."""
+    return Outputs([TestResult(bool(t.valid), bool(t.alarm), t.r, t.T, t.T_over_J, t.bound)
+                    for t in o.tests], o.candidates, o.alarmed, o.gear)
 
 
 def both(system: int, cal: dict, core: Core, ticks):
-    """Each tick's Python and C outputs and states (after the step)."""
-    py, c = create(system, cal, SIGNAL_MESSAGE, DT), getattr(core, f"system{system}")()
+    """Each tick's Python and C outputs (copies) and states (after the step, the systems'
+    own: they change with the next step)."""
+    py, c = create(system, cal, SIGNAL_BIT, DT), getattr(core, f"system{system}")()
     ps, cs = py.init_state(), c.init_state()
     for t in ticks:
-        u = usable(t)
-        yield t, py.step(ps, t.values, u), c.step(cs, t.values, u), ps, cs
+        yield t, snapshot(py.step(ps, t.values, t.usable)), snapshot(c.step(cs, t.values, t.usable)), ps, cs
 
 
 def onsets(outputs: list) -> dict[int, int]:
@@ -124,42 +130,47 @@ def onsets(outputs: list) -> dict[int, int]:
     first: dict[int, int] = {}
     for i, o in enumerate(outputs):
         for k, t in enumerate(o.tests):
-            if t["alarm"]:
+            if t.alarm:
                 first.setdefault(k, i)
     return first
 
 
-def same_diag_state(ps: dict, cs, where: str) -> None:
-    """What every system keeps (diag_state_t) equal to the Python's state."""
-    d = cs.diag
-    n = len(ps["T"])
-    assert list(d.T[:n]) == ps["T"] and list(d.r[:n]) == ps["r"], where
-    assert list(d.bound[:n]) == ps["bound"] and list(d.valid[:n]) == ps["valid"], where
-    assert d.failed == ps["failed"] and d.gear == ps["gear"], where
-    assert list(d.shadow[:len(ps["shadow"])]) == ps["shadow"], where
-    assert d.exonerated == ps["exonerated"], where
-    assert (d.gear_cmd if d.has_gear_cmd else None) == ps["gear_cmd"], where
+def same_state(ps, cs, where: str, path: str = "state") -> None:
+    """The Python system's state record equal to the C's struct, field for field: the
+    records of ecu_diag.systems.state as the C's structs of the same names, a Filter as the
+    C's real_t[2] and the Python's lists as the first entries of the C's arrays."""
+    if isinstance(ps, Filter):
+        assert (cs[0], cs[1]) == (ps.x, ps.b_f), f"{where}: {path}: C {list(cs)}, Python {ps}"
+    elif dataclasses.is_dataclass(ps):
+        for f in dataclasses.fields(ps):
+            same_state(getattr(ps, f.name), getattr(cs, f.name), where, f"{path}.{f.name}")
+    elif isinstance(ps, list):
+        for i, v in enumerate(ps):
+            same_state(v, cs[i], where, f"{path}[{i}]")
+    else:
+        assert ps == cs, f"{where}: {path}: C {cs!r}, Python {ps!r}"
 
 
-def double_run(system: int, cal: dict, core: Core, ticks, where: str, same_state) -> tuple[list, float]:
+def double_run(system: int, cal: dict, core: Core, ticks, where: str) -> tuple[list, float]:
     """The double build on ``ticks``: the same candidates, alarms, gears and valid flags as
     the Python on every tick, r, T, T/J and bound within DOUBLE_RTOL, and the same state
-    (``same_state(ps, cs, where)``). The Python's outputs and the largest relative
-    difference."""
+    (same_state). The Python's outputs with a copy of its DiagState
+    after each tick, and the largest relative difference."""
     worst, outputs = 0.0, []
     for t, p, c, ps, cs in both(system, cal, core, ticks):
         at = f"{where}, tick {t.tick}"
         assert (c.candidates, c.alarmed, c.gear) == (p.candidates, p.alarmed, p.gear), at
         assert len(c.tests) == len(p.tests), at
         for k, (ct, pt) in enumerate(zip(c.tests, p.tests)):
-            assert (ct["valid"], ct["alarm"]) == (pt["valid"], pt["alarm"]), f"{at}, test {k}"
+            assert (ct.valid, ct.alarm) == (pt.valid, pt.alarm), f"{at}, test {k}"
             for key in KEYS:
-                d = abs(ct[key] - pt[key])
-                worst = max(worst, d / abs(pt[key]) if pt[key] else d)
-                assert d <= DOUBLE_RTOL * max(abs(pt[key]), 1.0), (
-                    f"{at}, test {k} {key}: C {ct[key]!r}, Python {pt[key]!r}")
+                cv, pv = getattr(ct, key), getattr(pt, key)
+                d = abs(cv - pv)
+                worst = max(worst, d / abs(pv) if pv else d)
+                assert d <= DOUBLE_RTOL * max(abs(pv), 1.0), (
+                    f"{at}, test {k} {key}: C {cv!r}, Python {pv!r}")
         same_state(ps, cs, at)
-        outputs.append((p, ps))
+        outputs.append((p, copy.deepcopy(ps.diag)))
     return outputs, worst
 
 
@@ -170,7 +181,7 @@ def float_runs(system: int, cal: dict, core: Core, runs: Runs, onset_ticks: int)
     test, "tj_of") and beyond (relative, "tj_beyond"), the largest |d(T/J)| with its test
     and T/J, the largest |dr| and |d bound| per test, and the ticks whose candidates or
     gears or valid flags differ ("flips")."""
-    names = create(system, cal, SIGNAL_MESSAGE, DT).test_names
+    names = create(system, cal, SIGNAL_BIT, DT).test_names
     m = {"onsets": collections.Counter(), "tj_small": 0.0, "tj_beyond": 0.0,
          "tj_of": dict.fromkeys(names, 0.0), "dr": dict.fromkeys(names, 0.0),
          "dbound": dict.fromkeys(names, 0.0), "largest": (0.0, "", 0.0), "flips": 0}
@@ -178,17 +189,17 @@ def float_runs(system: int, cal: dict, core: Core, runs: Runs, onset_ticks: int)
         py_out, c_out = [], []
         for t, p, c, _, _ in both(system, cal, core, runs.ticks(run)):
             m["flips"] += (c.candidates != p.candidates) + (c.gear != p.gear) + sum(
-                x["valid"] != y["valid"] for x, y in zip(c.tests, p.tests))
+                x.valid != y.valid for x, y in zip(c.tests, p.tests))
             for name, ct, pt in zip(names, c.tests, p.tests):
-                d = abs(ct["T_over_J"] - pt["T_over_J"])
-                if pt["T_over_J"] <= 1.0:
+                d = abs(ct.T_over_J - pt.T_over_J)
+                if pt.T_over_J <= 1.0:
                     m["tj_small"] = max(m["tj_small"], d)
                     m["tj_of"][name] = max(m["tj_of"][name], d)
                 else:
-                    m["tj_beyond"] = max(m["tj_beyond"], d / pt["T_over_J"])
-                m["largest"] = max(m["largest"], (d, name, pt["T_over_J"]))
-                m["dr"][name] = max(m["dr"][name], abs(ct["r"] - pt["r"]))
-                m["dbound"][name] = max(m["dbound"][name], abs(ct["bound"] - pt["bound"]))
+                    m["tj_beyond"] = max(m["tj_beyond"], d / pt.T_over_J)
+                m["largest"] = max(m["largest"], (d, name, pt.T_over_J))
+                m["dr"][name] = max(m["dr"][name], abs(ct.r - pt.r))
+                m["dbound"][name] = max(m["dbound"][name], abs(ct.bound - pt.bound))
             py_out.append(p)
             c_out.append(c)
         assert c_out[-1].candidates == py_out[-1].candidates, run
@@ -214,7 +225,7 @@ def same_tests(system: int, libs: dict) -> None:
     """Names, fault masks, J and the messages each test needs (generated from the Python
     system's needs) are the Python system's, for both calibrations and builds."""
     for cal, directory in libs.values():
-        py = create(system, cal, SIGNAL_MESSAGE, DT)
+        py = create(system, cal, SIGNAL_BIT, DT)
         for numeric in ("double", "float"):
             c = getattr(Core(numeric, directory, cal), f"system{system}")()
             assert (c.test_names, c.faults, c.masks, c.all_faults) == (
@@ -227,9 +238,10 @@ def same_tests(system: int, libs: dict) -> None:
 def reports_once(system: int, directory: Path, ticks) -> list:
     """The reporting call hands on each step's outputs, once a step; the outputs."""
     reported = []
-    c = getattr(Core("double", directory), f"system{system}")(report=reported.append)
+    c = getattr(Core("double", directory), f"system{system}")(
+        report=lambda o: reported.append(snapshot(o)))
     state = c.init_state()
-    returned = [c.step(state, t.values, usable(t)) for t in ticks]
+    returned = [snapshot(c.step(state, t.values, t.usable)) for t in ticks]
     assert c.reports == len(ticks) and reported == returned
     return returned
 
@@ -248,8 +260,8 @@ def same_event_memory(system: int, cal: dict, directory: Path, ticks) -> list[di
 
 def timeouts_invalidate(system: int, cal: dict, runs: Runs, outputs: list) -> None:
     """In the timeout run, a test reading a timed-out message is not valid."""
-    py = create(system, cal, SIGNAL_MESSAGE, DT)
+    py = create(system, cal, SIGNAL_BIT, DT)
     late = [(t, o) for t, o in zip(runs.ticks("timeout"), outputs) if t.timed_out]
     assert {m for t, _ in late for m in t.timed_out} == {m for m, _, _ in runs.drops}
-    assert all(not x["valid"] for t, o in late for x, needs in zip(o.tests, py.needs)
-               if needs & t.timed_out)
+    assert all(not x.valid for t, o in late for x, needs in zip(o.tests, py.needs)
+               if needs & ~t.usable)

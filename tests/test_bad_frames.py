@@ -7,6 +7,7 @@ import can
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from buslib import DB, new_ecu, plant_frames
+from ecu_diag.com import signal_bits
 from test_bus_contract import Recorder
 from truckbus.dbc import PLANT, messages_from
 from truckbus.e2e import crc_byte_index, frame_crc
@@ -19,7 +20,7 @@ GENUINE = {}
 for f in BASE:
     for k, v in DB.decode_message(f.arbitration_id, f.data).items():
         GENUINE.setdefault(k, set()).add(v)
-SIGNAL_MESSAGE = {s.name: m.name for m in messages_from(DB, PLANT) for s in m.signals}
+SIGNAL_BIT = signal_bits(messages_from(DB, PLANT))
 EXAMPLES = 60
 COUNT = {"frames": 0}
 
@@ -77,7 +78,7 @@ def test_random_and_mutated_frames_never_crash_and_never_reach_the_diagnoser(dat
     if not lucky_garbage:
         for inputs, usable in rec.seen:          # what the diagnoser may use is genuine
             for k, v in inputs.items():
-                if SIGNAL_MESSAGE[k] in usable:
+                if SIGNAL_BIT[k] & usable:
                     assert v in GENUINE[k], (k, v)
 
 

@@ -108,7 +108,7 @@ class Recorder:
     def step(self, state, inputs, usable):
         from ecu_diag.diagnoser import Outputs
         self.seen.append((dict(inputs), usable))
-        return Outputs()
+        return Outputs([])
 
 
 def test_a_message_missing_for_more_than_3_ticks_suspends_its_signals_and_sets_u0100(frames):
@@ -125,9 +125,10 @@ def test_a_message_missing_for_more_than_3_ticks_suspends_its_signals_and_sets_u
     events = [(e["tick"], e["event"]) for e in dtc["events"]]
     assert events[:2] == [(1003, "set"), (1003, "confirmed")] and events[2] == (1040, "cleared")
     assert int(dtc["status"], 16) & CONFIRMED and not int(dtc["status"], 16) & TEST_FAILED
+    battery = ecu.com.bits["PLANT_BATTERY"]
     suspended = [usable for (_, usable) in rec.seen[1003:1040]]
-    assert all("PLANT_BATTERY" not in u for u in suspended)
-    assert "PLANT_BATTERY" in rec.seen[1040][1] and "PLANT_BATTERY" in rec.seen[1002][1]
+    assert all(not u & battery for u in suspended)
+    assert rec.seen[1040][1] & battery and rec.seen[1002][1] & battery
     # DM1 carries the U-code while it is active, on change and every second
     dm1 = DB.get_message_by_name("DM1")
     spns = [DB.decode_message(f.arbitration_id, f.data)["spn_low"]

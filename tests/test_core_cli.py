@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from corelib import DT, SIGNAL_MESSAGE, make
+from corelib import DT, SIGNAL_BIT, make
 from ecu_diag.calibration import DEFAULT, load_calibration
 from ecu_diag import cli
 from ecu_diag.core import library
@@ -51,8 +51,8 @@ def test_another_calibration_gets_libraries_built_with_its_numbers():
     core = library.core_for(nominal)
     assert shipped.calibration.system2.common.robust and not core.calibration.system2.common.robust
     assert core.calibration.system2.common.n_exoneration == 0
-    c2, py = library.diagnoser(2, nominal, "c"), create(2, nominal, SIGNAL_MESSAGE, DT)
-    assert not c2.robust and c2.J == py.J and c2.J != create(2, cal, SIGNAL_MESSAGE, DT).J
+    c2, py = library.diagnoser(2, nominal, "c"), create(2, nominal, SIGNAL_BIT, DT)
+    assert not c2.robust and c2.J == py.J and c2.J != create(2, cal, SIGNAL_BIT, DT).J
     assert library.core_for(nominal) is core                          # built and loaded once
 
 

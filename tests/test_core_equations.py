@@ -15,10 +15,9 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings, target, strategies as st
 
-from ecu_diag import truck_model
+from ecu_diag import equations, truck_model
 from ecu_diag.calibration import load_calibration
 from ecu_diag.core.binding import Core
-from ecu_diag.cusum import cusum_step
 from ecu_diag.driveline import Driveline, ResidualFilter, Validity
 from ecu_diag.isolation import candidates
 from truckbus import e2e
@@ -34,6 +33,16 @@ DOUBLE_RTOL = 1e-12
 # runs in double on the same float32 inputs; the float build holds its constants rounded.
 FLOAT_TOL = {
     "cusum_step": (3e-7, None),                 # 1.1e-7 of T + |r| + nu
+    "em_current": (3e-7, None),                 # 1.0e-7 of (|U| + k_a |w|) / R
+    "em_torque": (3e-7, None),                  # 1.4e-7
+    "em_voltage": (2e-7, None),                 # 7.7e-8 of R |I| + k_a |w|
+    "em_speed": (3e-7, None),                   # 1.0e-7 of (|U| + R |I|) / k_a
+    "battery_current_of_em": (2e-7, 1e-3),      # 8.4e-8; floor 1 mA
+    "em_current_of_battery": (2e-7, 1e-3),      # 8.6e-8; floor 1 mA
+    "battery_voltage": (2e-7, None),            # 5.9e-8 of E + R |I|
+    "battery_current_of_voltage": (2e-7, None),  # 7.8e-8 of (E + U) / R
+    "lowpass": (2e-7, None),                    # 9.3e-8 of |y| + |u|
+    "roots": (3e-7, None),                      # 1.1e-7 of h^2 + |P|, and of |h| + sqrt(disc)
     "interp": (5e-7, None),                     # 2.3e-7 of the table's largest |y|
     "battery_current": (1e-3, 1e-3),            # 3.1e-4 at the double root; floor 1 mA
     "battery_current_bound": (1e-3, 1e-3),      # 3.7e-4 with U just above U_min; floor 1 mA
@@ -156,7 +165,8 @@ def test_cusum_step_equals_the_pythons(cores, numeric):
     core = cores[numeric]
 
     def check(a, T, r, nu):
-        a.see(core.cusum_step(T, r, nu), cusum_step(T, r, nu), scale=T + abs(r) + nu)
+        a.see(core.equations.cusum_step(T, r, nu), equations.cusum_step(T, r, nu),
+              scale=T + abs(r) + nu)
 
     _run(check, "cusum_step", numeric, reals(numeric, 0, 1e4), reals(numeric, -1e4, 1e4),
          reals(numeric, 0, 1e3))
@@ -200,8 +210,8 @@ def test_battery_current_equals_the_pythons(cores, numeric):
     core = cores[numeric]
 
     def check(a, P, E_oc, R, U_min, I_max):
-        a.see(core.battery_current(P, E_oc, R, U_min, I_max),
-              truck_model.battery_current(P, E_oc, R, U_min, I_max))
+        a.see(core.equations.battery_current(P, E_oc, R, U_min, I_max),
+              equations.battery_current(P, E_oc, R, U_min, I_max))
 
     # P = I U: +-300 A at up to 800 V; R: a pack of 1..128 cells of 1..8 mohm. The example:
     # P next to E_oc^2 / 4R, the double root, where sqrt(disc) takes float's error of disc
@@ -256,67 +266,121 @@ def test_power_balance_bound_equals_the_pythons(cores, numeric):
          reals(numeric, 0.25, 4), reals(numeric, 2**-10, 1), d, d)
 
 
-# -- driveline, over the calibration's Driveline -------------------------------------------
+# -- the EM and the battery: (2.3), (2.4) ---------------------------------------------------
+
+# each function, its arguments' strategies (of a numeric) and the size of its terms
+_SPEED, _VOLT, _CURRENT = (-300, 300), (-600, 600), (-300, 300)
+SIMPLE = {
+    "em_current": (((-600, 600), _SPEED, (0.25, 4), (1, 128)),
+                   lambda U, w, k_a, g: (abs(U) + k_a * abs(w)) * g),
+    "em_torque": (((-600, 600), _SPEED, (0.25, 4), (0.25, 4), (1, 128)),
+                  lambda U, w, k_i, k_a, g: k_i * (abs(U) + k_a * abs(w)) * g),
+    "em_voltage": ((_CURRENT, _SPEED, (2**-7, 1), (0.25, 4)),
+                   lambda I, w, R, k_a: R * abs(I) + k_a * abs(w)),
+    "em_speed": (((-600, 600), _CURRENT, (2**-7, 1), (0.25, 4)),
+                 lambda U, I, R, g: (abs(U) + R * abs(I)) * g),
+    "battery_current_of_em": ((_CURRENT, _VOLT, (0, 800), (2**-4, 1), (1, 600)),
+                              lambda I, U, Ub, U_min, I_max: 0.0),
+    "em_current_of_battery": ((_CURRENT, (0, 800), (1, 600)), lambda I, U, Uf: 0.0),
+    "battery_voltage": (((0, 800), (2**-10, 1), _CURRENT), lambda E, R, I: E + R * abs(I)),
+    "battery_current_of_voltage": (((0, 800), (0, 800), (1, 1024)),
+                                   lambda E, U, g: (E + U) * g),
+    "lowpass": (((-1e4, 1e4), (-1e4, 1e4), (0, 1)), lambda y, u, g: abs(y) + abs(u)),
+}
+
+
+@NUMERIC
+@pytest.mark.parametrize("name", SIMPLE)
+def test_the_em_and_battery_equations_equal_the_pythons(cores, numeric, name):
+    f_c, f_py = getattr(cores[numeric].equations, name), getattr(equations, name)
+    ranges, terms = SIMPLE[name]
+
+    def check(a, *args):
+        a.see(f_c(*args), f_py(*args), scale=terms(*args))
+
+    _run(check, name, numeric, *(reals(numeric, lo, hi) for lo, hi in ranges))
+
+
+@NUMERIC
+def test_the_roots_of_4_8_equal_the_pythons(cores, numeric):
+    eq = cores[numeric].equations
+
+    def check(a, h, P, inner, outer):
+        disc_c, disc_py = eq.root_discriminant(h, P, inner), equations.root_discriminant(h, P, inner)
+        a.see(disc_c, disc_py, ", discriminant", scale=h * h + abs(P))
+        if disc_py > 0.0 and disc_c > 0.0:
+            a.see(eq.em_current_root(h, disc_py, outer), equations.em_current_root(h, disc_py, outer),
+                  ", root", scale=abs(h) + math.sqrt(disc_py))
+
+    _run(check, "roots", numeric, reals(numeric, -300, 300), reals(numeric, -1e5, 1e5),
+         st.sampled_from([1, -1]), st.sampled_from([1, -1]))
+
+
+# -- (3.12.3), (4.2) over the calibration's Driveline ----------------------------------------
 
 PY_DL = Driveline(MODEL)
-GEARS = st.integers(1, len(MODEL["ratios"]))
+RATIOS = st.sampled_from([0.0, *MODEL["ratios"]])
 
 
 @NUMERIC
-def test_driveline_a_equals_the_pythons(cores, numeric):
-    dl = cores[numeric].driveline()
+def test_wheel_torque_a_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    dl = core.driveline()
 
-    def check(a, gear, m):
-        a.see(dl.a(gear, m), PY_DL.a(gear, m))
+    def check(a, u, m):
+        a.see(core.equations.wheel_torque_a(dl, u, m), equations.wheel_torque_a(PY_DL, u, m))
 
-    _run(check, "a", numeric, GEARS, reals(numeric, 2e4, 6e4))
+    _run(check, "a", numeric, RATIOS, reals(numeric, 2e4, 6e4))
 
 
 @NUMERIC
-def test_driveline_T_ice_and_fuel_rate_equal_the_pythons(cores, numeric):
-    dl = cores[numeric].driveline()
+def test_engine_torque_and_fuel_rate_equal_the_pythons(cores, numeric):
+    core = cores[numeric]
+    dl, eq = core.driveline(), core.equations
     fuel, w_ice = reals(numeric, 0, 130000), reals(numeric, -300, 300)
 
     def check_T(a, ice_controller, w):
-        friction = (PY_DL._fa + PY_DL._fb * w * w + PY_DL.p_me0g) * PY_DL.V_d
-        a.see(dl.T_ice(ice_controller, w), PY_DL.T_ice(ice_controller, w),
-              scale=(ice_controller * PY_DL.eta_term + friction) / (4.0 * math.pi))
+        friction = (PY_DL.fa + PY_DL.fb * w * w + PY_DL.p_me0g) * PY_DL.k_friction
+        a.see(eq.engine_torque(dl, ice_controller, w), equations.engine_torque(PY_DL, ice_controller, w),
+              scale=ice_controller * PY_DL.k_fuel + friction)
 
     def check_fuel(a, ice_controller, w):
-        a.see(dl.fuel_rate(ice_controller, w), PY_DL.fuel_rate(ice_controller, w))
+        a.see(eq.fuel_rate(dl, ice_controller, w), equations.fuel_rate(PY_DL, ice_controller, w))
 
     _run(check_T, "T_ice", numeric, fuel, w_ice)
     _run(check_fuel, "fuel_rate", numeric, fuel, w_ice)
 
 
 @NUMERIC
-def test_driveline_b_equals_the_pythons(cores, numeric):
-    dl = cores[numeric].driveline()
+def test_wheel_torque_b_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    dl = core.driveline()
     speed = reals(numeric, -300, 300)
 
-    def check(a, gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control):
+    def check(a, u, m, w_gb, w_ice, T_ice, T_em, T_brake_control):
         # the size of its terms: road and brake through the final gear, torques through u_gb
-        w_w, u = w_gb / PY_DL.u_f, PY_DL.ratios[gear - 1]
-        road = PY_DL._drag * w_w * w_w + m * PY_DL._roll + T_brake_control
+        w_w = w_gb * PY_DL.inv_u_f
+        road = PY_DL.drag * w_w * w_w + m * PY_DL.roll + T_brake_control
         torques = PY_DL.T_loss0 + PY_DL.c_loss * abs(w_ice) + abs(T_ice) + abs(T_em)
-        a.see(dl.b(gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
-              PY_DL.b(gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
-              scale=road / (PY_DL.u_em * PY_DL.u_f) + u * torques / (PY_DL.eta * PY_DL.u_em))
+        a.see(core.equations.wheel_torque_b(dl, u, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
+              equations.wheel_torque_b(PY_DL, u, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
+              scale=road * PY_DL.inv_u_em_u_f + u * torques * PY_DL.inv_eta * PY_DL.inv_u_em)
 
-    _run(check, "b", numeric, GEARS, reals(numeric, 2e4, 6e4), speed, speed,
+    _run(check, "b", numeric, RATIOS, reals(numeric, 2e4, 6e4), speed, speed,
          reals(numeric, -1000, 3000), reals(numeric, -1600, 1600), reals(numeric, 0, 130000))
 
 
 @NUMERIC
-def test_driveline_road_bound_equals_the_pythons(cores, numeric):
-    dl = cores[numeric].driveline()
+def test_road_bound_equals_the_pythons(cores, numeric):
+    core = cores[numeric]
+    dl = core.driveline()
     d = reals(numeric, 0, 0.5)
 
     def check(a, m, d_m, d_Cr, grade):
         # the size of its terms: the force before the model's m g C_r is taken off
         force = m * PY_DL.g * (1.0 + d_m) * (PY_DL.C_r * (1.0 + d_Cr) + grade)
-        a.see(dl.road_bound(m, d_m, d_Cr, grade), PY_DL.road_bound(m, d_m, d_Cr, grade),
-              scale=force * PY_DL.r_w / (PY_DL.u_em * PY_DL.u_f))
+        a.see(core.road_bound(dl, m, d_m, d_Cr, grade), truck_model.road_bound(PY_DL, m, d_m, d_Cr, grade),
+              scale=force * PY_DL.r_w / PY_DL.u_em_u_f)
 
     _run(check, "road_bound", numeric, reals(numeric, 2e4, 6e4), d, d, d)
 
@@ -334,11 +398,14 @@ def test_residual_filter_equals_the_pythons_tick_by_tick(cores, numeric):
         py.alpha, py.e, py.g = rd(py.alpha), rd(py.e), rd(py.g)
         # the state's range (ecu_diag.driveline): alpha a |w| + |b| over the ticks
         scale = max(py.alpha * a_ * abs(w) + abs(b) for b, w in [(b0, w_init), *ticks])
-        st_py, st_c = py.init(a_, w_init, b0), c.init(a_, w_init, b0)
+        st_py = equations.residual_filter_init(py, a_, w_init, b0)
+        st_c = core.equations.residual_filter_init(c, a_, w_init, b0)
         for x_c, x_py in zip(st_c, st_py):
             a.see(x_c, x_py, ", init", scale)
         for k, (b, w) in enumerate(ticks):
-            a.see(c.step(st_c, a_, b, w), py.step(st_py, a_, b, w), f", r at tick {k}", scale)
+            r_c, *st_c = core.equations.residual_filter_step(c, *st_c, a_, b, w)
+            r_py, *st_py = equations.residual_filter_step(py, *st_py, a_, b, w)
+            a.see(r_c, r_py, f", r at tick {k}", scale)
             for x_c, x_py in zip(st_c, st_py):
                 a.see(x_c, x_py, f", state at tick {k}", scale)
 

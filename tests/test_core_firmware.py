@@ -363,18 +363,17 @@ def test_the_ecu_core_on_the_target_takes_the_pythons_decisions(recording, ecu_r
     _, log = recording
     cal, db = load_calibration(), load_database()
     com = Com(db, cal["com"]["timeout_ticks"])
-    signal_message = {s.name: m.name for m in com.messages for s in m.signals}
-    py = create(system, cal, signal_message, cal["com"]["tick_period"])
+    py = create(system, cal, com.signal_bit, cal["com"]["tick_period"])
     state = py.init_state()
     ticks = [t for msg in log for t in com.receive(msg)] + com.flush()
     target = _tick_lines(ecu_runs[system][1])
     assert len(ticks) == len(target)
     for t, line in zip(ticks, target):
-        o = py.step(state, t.values, frozenset(com.names) - t.timed_out)
+        o = py.step(state, t.values, t.usable)
         flags = line[line.index(":") + 1:]
         assert (int(line[1], 16), int(line[2], 16), int(line[3])) == (o.candidates, o.alarmed,
                                                                        o.gear), t.tick
-        assert [flags[6 * k] == "1" for k in range(py.n_tests)] == [x["valid"] for x in o.tests]
+        assert [flags[6 * k] == "1" for k in range(py.n_tests)] == [x.valid for x in o.tests]
     if system == 3:                  # what the run is for: System 3 isolates the sensor's fault
         assert o.candidates == 1 << py.faults.index("f_U_batt_sens_a")
 

@@ -26,15 +26,17 @@ from pathlib import Path
 
 import pytest
 
-from corelib import (CAL, COM_NAMES, DT, SIGNAL_MESSAGE, TIMEOUT, Runs, double_run, float_runs,
+from corelib import (CAL, COM_NAMES, DT, SIGNAL_BIT, TIMEOUT, Runs, double_run, float_runs,
                      float_summary, libraries as build_libraries, reports_once,
-                     same_diag_state, same_event_memory, same_tests, timeouts_invalidate)
-from ecu_diag.core.binding import Core, outputs_of
+                     same_event_memory, same_tests, snapshot, timeouts_invalidate)
+from ecu_diag.core.binding import Core
+from ecu_diag.diagnoser import Outputs
 from ecu_diag.isolation import candidates
 from ecu_diag.systems import create
 
 FAULTS = {"f_batt_sc": 0.5, "f_em_R": 0.5, "f_U_em_sens": 20.0, "f_pe": 0.5, "f_em_ki": 0.5}
 # the timeout run: (message, first tick, ticks) of frames not sent
+ALL_MESSAGES = (1 << len(COM_NAMES)) - 1
 RUNS = Runs(1, FAULTS, [("PLANT_BATTERY", 3600, TIMEOUT + 5), ("PLANT_DRIVER", 4400, TIMEOUT + 9)])
 # The float build, largest differences from the Python (double) measured over the 7 runs
 # and both calibrations, and what the test allows (about twice as much):
@@ -53,13 +55,6 @@ def libraries(tmp_path_factory) -> dict[str, tuple[dict, Path]]:
     return build_libraries(1, tmp_path_factory.mktemp("nominal"))
 
 
-def _same_state(ps: dict, cs, where: str) -> None:
-    same_diag_state(ps, cs, where)
-    for key in ("Uf_c", "Uf_s"):
-        f = getattr(cs, key)
-        assert (f.y if f.initialised else None) == ps[key], f"{where}: {key}"
-
-
 def test_the_generated_tests_read_what_the_python_tests_read(libraries):
     same_tests(1, libraries)
 
@@ -69,11 +64,11 @@ def test_the_generated_tests_read_what_the_python_tests_read(libraries):
 def test_the_double_build_gives_the_pythons_outputs_and_state(libraries, calibration, run):
     cal, directory = libraries[calibration]
     steps, worst = double_run(1, cal, Core("double", directory), RUNS.ticks(run),
-                              f"{run} {calibration}", _same_state)
+                              f"{run} {calibration}")
     outputs = [p for p, _ in steps]
     print(f"\n{run} {calibration} double: largest difference {worst:.3g} relative")
     # what the run is for: the fault isolated at its end, no alarm without one
-    py = create(1, cal, SIGNAL_MESSAGE, DT)
+    py = create(1, cal, SIGNAL_BIT, DT)
     fault = "f_batt_sc" if run == "timeout" else run
     assert outputs[-1].candidates == (0 if run == "fault_free" else 1 << py.faults.index(fault))
     if run == "timeout":
@@ -101,13 +96,13 @@ def test_the_report_call_hands_on_each_ticks_outputs_once(libraries):
 def test_the_sampled_gear_rounds_and_holds_as_the_pythons(libraries, numeric):
     """The tick before's command, rounded half to even (Python's round), held to 0..12."""
     core = Core(numeric, libraries["robust"][1])
-    py = create(1, CAL, SIGNAL_MESSAGE, DT)
+    py = create(1, CAL, SIGNAL_BIT, DT)
     cs, ps = core.diag_state_t(), py.init_state()
     core.lib.diag_init(ctypes.byref(cs))
     values = [3.0, 0.5, 1.5, 2.5, 2.4999, 11.5, 12.5, 13.0, 40.0, -0.5, -3.0, 7.0, 7.0]
     for v in values:
         c = core.lib.diag_sampled_gear(ctypes.byref(cs), v, py.n_gears)
-        assert c == py.sampled_gear(ps, {"gear": v}) and cs.gear_cmd == ps["gear_cmd"], v
+        assert c == py.sampled_gear(ps.diag, {"gear": v}) and cs.gear_cmd == ps.diag.gear_cmd, v
     core.lib.diag_sampled_gear(ctypes.byref(cs), math.nan, py.n_gears)
     assert cs.gear_cmd == 0
 
@@ -123,7 +118,7 @@ class _Feed:
         self.d, self.rng = d, random.Random(seed)
         self.n = len(d.reads)
         self.valid = [True] * self.n
-        self.gear, self.timed_out, self.loud = 0, frozenset(), None
+        self.gear, self.timed_out, self.loud = 0, 0, None
 
     def tick(self, i: int) -> None:
         d, rng = self.d, self.rng
@@ -136,8 +131,7 @@ class _Feed:
         elif i % 600 == 140:
             self.loud = None
         self.valid = [v != (rng.random() < 0.03) for v in self.valid]
-        self.timed_out = (frozenset({rng.choice(COM_NAMES)}) if rng.random() < 0.03
-                          else frozenset())
+        self.timed_out = (1 << rng.randrange(len(COM_NAMES)) if rng.random() < 0.03 else 0)
         order = list(d.reads)
         self.r, self.bound = [0.0] * self.n, [0.0] * self.n
         for k, name in enumerate(d.test_names):
@@ -152,12 +146,11 @@ class _Feed:
 
 def _python_fed(d, feed: _Feed):
     """The Python system ``d`` with its residuals, bounds and fault effects from feed."""
-    def residuals(state, x, usable):
-        state["gear"] = feed.gear
-        return list(feed.r), list(feed.valid)
+    def residuals(state, x, usable, res):
+        state.diag.gear = feed.gear
+        res.r[:], res.valid[:], res.bound[:] = feed.r, feed.valid, feed.bound
+        res.effect[:] = [feed.effect[(test, fault)] for _, test, fault, _, _ in d.exoneration]
     d.residuals = residuals
-    d.bounds = lambda state, x: list(feed.bound)
-    d.fault_effect = lambda test, fault, size, s, x: feed.effect[(test, fault)]
     return d
 
 
@@ -173,7 +166,7 @@ def test_the_shared_step_equals_base_py_on_random_residuals(libraries, system, v
         sc.n_exoneration = 0                 # as the generator writes a nominal system
     if variant == "unlatched":
         cal[f"system{system}"]["latch_alarms"] = sc.latch_alarms = False
-    d = create(system, cal, SIGNAL_MESSAGE, DT)
+    d = create(system, cal, SIGNAL_BIT, DT)
     feed = _Feed(d, seed=system)
     _python_fed(d, feed)
     ps, cs = d.init_state(), core.diag_state_t()
@@ -182,21 +175,21 @@ def test_the_shared_step_equals_base_py_on_random_residuals(libraries, system, v
     cleared = alarms = quiet = 0
     for i in range(4000):
         feed.tick(i)
-        usable = frozenset(COM_NAMES) - feed.timed_out
-        p = d.step(ps, {}, usable)
+        usable = ALL_MESSAGES & ~feed.timed_out
+        p = snapshot(d.step(ps, {}, usable))
         for j, (k, test, fault, _, _) in enumerate(d.exoneration):
             res.effect[j] = feed.effect[(test, fault)]
         res.r[:feed.n], res.valid[:feed.n], res.bound[:feed.n] = feed.r, feed.valid, feed.bound
         cs.gear = feed.gear
         core.lib.diag_step(ctypes.byref(sc), ctypes.byref(cs), ctypes.byref(res),
-                           sum(1 << b for b, m in enumerate(COM_NAMES) if m in usable),
-                           ctypes.byref(out))
-        assert outputs_of(out) == p, f"system {system} {variant}, tick {i}"
-        n = d.n_tests
+                           usable, ctypes.byref(out))
+        c = snapshot(Outputs(out.tests[:out.n_tests], out.candidates, out.alarmed, out.gear))
+        assert c == p, f"system {system} {variant}, tick {i}"
+        n, pd = d.n_tests, ps.diag
         assert (list(cs.T[:n]), list(cs.r[:n]), list(cs.bound[:n]), list(cs.valid[:n])) == (
-            ps["T"], ps["r"], ps["bound"], ps["valid"]), i
-        assert (cs.failed, cs.exonerated) == (ps["failed"], ps["exonerated"]), i
-        assert list(cs.shadow[:len(d.exoneration)]) == ps["shadow"], i
+            pd.T, pd.r, pd.bound, pd.valid), i
+        assert (cs.failed, cs.exonerated) == (pd.failed, pd.exonerated), i
+        assert list(cs.shadow[:len(d.exoneration)]) == pd.shadow, i
         quiet += alarms > 0 and p.alarmed == 0          # after an alarm, none
         alarms += p.alarmed != 0
         cleared += p.candidates != candidates(p.alarmed, d.masks, d.all_faults)

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from corelib import (DT, SIGNAL_MESSAGE, TIMEOUT, Runs, double_run, float_runs,
+from corelib import (DT, SIGNAL_BIT, TIMEOUT, Runs, double_run, float_runs,
                      float_summary, libraries as build_libraries, reports_once,
-                     same_diag_state, same_event_memory, same_tests, timeouts_invalidate)
+                     same_event_memory, same_tests, timeouts_invalidate)
 from ecu_diag.core.binding import Core
 from ecu_diag.isolation import candidates
 from ecu_diag.systems import create
@@ -57,17 +57,6 @@ def _expected(py, calibration: str, run: str) -> int:
     return sum(1 << py.faults.index(f) for f in ENDS.get((calibration, fault), (fault,)))
 
 
-def _same_state(ps: dict, cs, where: str) -> None:
-    same_diag_state(ps, cs, where)
-    for key in ("Uf_c", "Uf_s"):
-        f = getattr(cs, key)
-        assert (f.y if f.initialised else None) == ps[key], f"{where}: {key}"
-    for key in ("x3", "x4", "x_mass", "B3", "B4"):
-        assert list(getattr(cs, key)) == ps[key], f"{where}: {key}"
-    assert (cs.engaged, cs.fuel) == (ps["engaged"], ps["fuel"]), where
-    assert ((cs.w.w_in, cs.w.w_lp) if cs.w.started else (None, None)) == (ps["w_in"], ps["w_lp"]), where
-
-
 def test_the_generated_tests_read_what_the_python_tests_read(libraries):
     same_tests(2, libraries)
 
@@ -76,23 +65,23 @@ def test_the_generated_tests_read_what_the_python_tests_read(libraries):
 @pytest.mark.parametrize("run", RUNS.names)
 def test_the_double_build_gives_the_pythons_outputs_and_state(libraries, calibration, run):
     cal, directory = libraries[calibration]
-    py = create(2, cal, SIGNAL_MESSAGE, DT)
+    py = create(2, cal, SIGNAL_BIT, DT)
     steps, worst = double_run(2, cal, Core("double", directory, cal), RUNS.ticks(run),
-                              f"{run} {calibration}", _same_state)
+                              f"{run} {calibration}")
     outputs = [p for p, _ in steps]
     cleared = sum(p.candidates != candidates(p.alarmed, py.masks, py.all_faults) for p in outputs)
-    shadowed = sum(any(ps["shadow"]) for _, ps in steps)
+    shadowed = sum(any(d.shadow) for _, d in steps)
     print(f"\n{run} {calibration} double: largest difference {worst:.3g} relative, "
           f"{shadowed} ticks with a shadow CUSUM above 0, {cleared} with a candidate cleared")
     assert outputs[-1].candidates == _expected(py, calibration, run)
     # the dynamic tests ran: valid on some ticks of every run
-    assert all(any(o.tests[k]["valid"] for o in outputs)
+    assert all(any(o.tests[k].valid for o in outputs)
                for k, name in enumerate(py.test_names) if name in py.dynamic)
     if run == "timeout":
         timeouts_invalidate(2, cal, RUNS, outputs)
         # the messages time out while the dynamic model is valid (T3 valid the tick before)
         k3 = py.test_names.index("T3")
-        assert all(outputs[first - 1].tests[k3]["valid"] for _, first, _ in RUNS.drops)
+        assert all(outputs[first - 1].tests[k3].valid for _, first, _ in RUNS.drops)
 
 
 @pytest.mark.parametrize("calibration", ["robust", "nominal"])

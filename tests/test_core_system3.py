@@ -21,9 +21,9 @@ from pathlib import Path
 
 import pytest
 
-from corelib import (DT, SIGNAL_MESSAGE, TIMEOUT, Runs, double_run, float_runs,
+from corelib import (DT, SIGNAL_BIT, TIMEOUT, Runs, double_run, float_runs,
                      float_summary, libraries as build_libraries, reports_once,
-                     same_diag_state, same_event_memory, same_tests, timeouts_invalidate)
+                     same_event_memory, same_tests, timeouts_invalidate)
 from ecu_diag.core.binding import Core
 from ecu_diag.isolation import candidates
 from ecu_diag.systems import create
@@ -68,23 +68,6 @@ def _expected(py, calibration: str, run: str) -> int:
     return sum(1 << py.faults.index(f) for f in ENDS[(calibration, run)])
 
 
-def _same_state(ps: dict, cs, where: str) -> None:
-    same_diag_state(ps, cs, where)
-    assert (cs.Uf.y if cs.Uf.initialised else None) == ps["Uf"], f"{where}: Uf"
-    for key in ("x3", "x5", "x6", "x7", "x_mass", "B3", "B5", "B7", "x6w", "x6i"):
-        assert list(getattr(cs, key)) == ps[key], f"{where}: {key}"
-    assert [list(x) for x in cs.x4] == ps["x4"], f"{where}: x4"
-    for key, (k_in, k_lp) in {"w": ("w_in", "w_lp"), "we6": ("we6_in", "we6_lp"),
-                              "we7": ("we7_in", "we7_lp"), "i5": ("i5_in", "i5_lp")}.items():
-        f = getattr(cs, key)
-        if f.started:
-            assert (f.w_in, f.w_lp) == (ps[k_in], ps[k_lp]), f"{where}: {key}"
-        else:
-            assert ps[k_lp] is None, f"{where}: {key}"
-    assert (cs.soc_lp if cs.has_soc else None) == ps["soc_lp"], where
-    assert (cs.engaged, cs.posed, cs.fuel) == (ps["engaged"], ps["posed"], ps["fuel"]), where
-
-
 def test_the_generated_tests_read_what_the_python_tests_read(libraries):
     same_tests(3, libraries)
 
@@ -93,23 +76,23 @@ def test_the_generated_tests_read_what_the_python_tests_read(libraries):
 @pytest.mark.parametrize("run", RUNS.names)
 def test_the_double_build_gives_the_pythons_outputs_and_state(libraries, calibration, run):
     cal, directory = libraries[calibration]
-    py = create(3, cal, SIGNAL_MESSAGE, DT)
+    py = create(3, cal, SIGNAL_BIT, DT)
     steps, worst = double_run(3, cal, Core("double", directory, cal), RUNS.ticks(run),
-                              f"{run} {calibration}", _same_state)
+                              f"{run} {calibration}")
     outputs = [p for p, _ in steps]
     cleared = sum(p.candidates != candidates(p.alarmed, py.masks, py.all_faults) for p in outputs)
-    shadowed = sum(any(ps["shadow"]) for _, ps in steps)
+    shadowed = sum(any(d.shadow) for _, d in steps)
     print(f"\n{run} {calibration} double: largest difference {worst:.3g} relative, "
           f"{shadowed} ticks with a shadow CUSUM above 0, {cleared} with a candidate cleared")
     assert outputs[-1].candidates == _expected(py, calibration, run)
     # the dynamic tests ran: valid on some ticks of every run
-    assert all(any(o.tests[k]["valid"] for o in outputs)
+    assert all(any(o.tests[k].valid for o in outputs)
                for k, name in enumerate(py.test_names) if name in py.dynamic)
     if run == "timeout":
         timeouts_invalidate(3, cal, RUNS, outputs)
         # the messages time out while the dynamic model is valid (T3 valid the tick before)
         k3 = py.test_names.index("T3")
-        assert all(outputs[first - 1].tests[k3]["valid"] for _, first, _ in RUNS.drops)
+        assert all(outputs[first - 1].tests[k3].valid for _, first, _ in RUNS.drops)
 
 
 @pytest.mark.parametrize("calibration", ["robust", "nominal"])

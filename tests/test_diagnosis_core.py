@@ -5,7 +5,7 @@ from __future__ import annotations
 from hypothesis import given, strategies as st
 
 from ecu_diag.calibration import load_calibration
-from ecu_diag.cusum import cusum_step
+from ecu_diag.equations import cusum_step
 from ecu_diag.dem import CONFIRMED, PENDING, TEST_FAILED, Dem
 from ecu_diag.isolation import candidates, fault_masks, names
 

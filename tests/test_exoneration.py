@@ -14,6 +14,7 @@ from bench.loop import run_loop
 from bench.scenarios import SYSTEM_NOISE
 from ecu_diag.calibration import CalibrationError, load_calibration
 from ecu_diag.systems import create
+from ecu_diag.systems.state import Residuals
 from plant_sim.scenario import build
 
 CAL = load_calibration()                 # as shipped: robust, with exoneration
@@ -22,25 +23,32 @@ CAL = load_calibration()                 # as shipped: robust, with exoneration
 def _system2(cal=CAL):
     names = ["U_em_control", "U_em", "I_em", "w_gb", "gear", "I_batt", "SoC_est", "w_ice",
              "clutch", "ice_controller", "T_brake_control"]
-    return create(2, cal, {n: "M" for n in names}, cal["com"]["tick_period"])
+    return create(2, cal, {n: 1 for n in names}, cal["com"]["tick_period"])
 
 
 def _silent_t5(d, state, r5: float, bound: float, I_em: float = 0.0):
+    """T5 valid with r5 and bound the tick before; -> (its index, the tick's residuals
+    with each exoneration's fault effect at I_em, as the system's residuals give them)."""
     k5 = d.test_names.index("T5")
-    state["valid"][k5], state["r"][k5], state["bound"][k5] = True, r5, bound
-    return k5, {"I_em": I_em}
+    diag = state.diag
+    diag.valid[k5], diag.r[k5], diag.bound[k5] = True, r5, bound
+    res = Residuals.new(len(d.reads), len(d.exoneration))
+    x = {"I_em": I_em}
+    for j, (_k, _test, fault, _bit, size) in enumerate(d.exoneration):
+        res.effect[j] = d.fault_effect(fault, size, x)
+    return k5, res
 
 
 def test_a_silent_test_clears_the_fault_once_its_shadow_passes_kappa_j():
     d = _system2()
     state, k1 = d.init_state(), d.test_names.index("T1")
-    k5, x = _silent_t5(d, state, r5=0.5, bound=3.0)
+    k5, res = _silent_t5(d, state, r5=0.5, bound=3.0)
     gear, size = 10, CAL["system2"]["exoneration"]["f_U_em_sens"]["size"]
     step = size - 0.5 - d.nu[k5][gear] - 3.0        # a tick of |d| - |r| - nu - bound
     assert step > 0.0
     need = math.floor(d.kappa * d.J[k5] / step) + 1
     usens = 1 << d.faults.index("f_U_em_sens")
-    cleared = [d.exonerate(state, x, 1 << k1, gear) for _ in range(need + 5)]
+    cleared = [d.exonerate(state.diag, res, 1 << k1, gear) for _ in range(need + 5)]
     assert not any(c & usens for c in cleared[:need - 1])
     assert all(c & usens for c in cleared[need:])
     # I_em = 0: no f_em_R could show in T5, so nothing clears it
@@ -51,37 +59,37 @@ def test_a_residual_as_large_as_the_fault_would_make_it_clears_nothing():
     d = _system2()
     state, k1 = d.init_state(), d.test_names.index("T1")
     size = CAL["system2"]["exoneration"]["f_U_em_sens"]["size"]
-    _, x = _silent_t5(d, state, r5=size, bound=0.0)
-    assert not any(d.exonerate(state, x, 1 << k1, 10) for _ in range(100_000))
-    assert state["shadow"] == [0.0, 0.0]
+    _, res = _silent_t5(d, state, r5=size, bound=0.0)
+    assert not any(d.exonerate(state.diag, res, 1 << k1, 10) for _ in range(100_000))
+    assert state.diag.shadow == [0.0, 0.0]
 
 
 def test_no_alarm_keeps_no_evidence_and_an_alarm_of_the_test_takes_the_clearing_back():
     d = _system2()
     state, k1 = d.init_state(), d.test_names.index("T1")
-    k5, x = _silent_t5(d, state, r5=0.0, bound=0.0)
-    assert not any(d.exonerate(state, x, 0, 10) for _ in range(10_000))   # before any alarm
-    assert state["shadow"] == [0.0, 0.0]
-    while not d.exonerate(state, x, 1 << k1, 10):
+    k5, res = _silent_t5(d, state, r5=0.0, bound=0.0)
+    assert not any(d.exonerate(state.diag, res, 0, 10) for _ in range(10_000))   # before any alarm
+    assert state.diag.shadow == [0.0, 0.0]
+    while not d.exonerate(state.diag, res, 1 << k1, 10):
         pass
-    assert not d.exonerate(state, x, 1 << k1 | 1 << k5, 10)
-    assert state["shadow"] == [0.0, 0.0] and state["exonerated"] == 0    # evidence restarted
+    assert not d.exonerate(state.diag, res, 1 << k1 | 1 << k5, 10)
+    assert state.diag.shadow == [0.0, 0.0] and state.diag.exonerated == 0    # evidence restarted
 
 
 def test_the_fault_effects_by_hand():
     d = _system2()
-    assert d.fault_effect("T5", "f_em_R", 0.6, {}, {"I_em": 100.0}) == pytest.approx(
+    assert d.fault_effect("f_em_R", 0.6, {"I_em": 100.0}) == pytest.approx(
         -0.4 * CAL["model"]["R_em"] * 100.0)
-    assert d.fault_effect("T5", "f_U_em_sens", 15.0, {}, {"I_em": 100.0}) == 15.0
+    assert d.fault_effect("f_U_em_sens", 15.0, {"I_em": 100.0}) == 15.0
     names = ["w_gb", "gear", "clutch", "U_em_control", "ice_controller", "T_brake_control",
              "SoC_est", "U_batt_a", "U_batt_b"]
-    d3 = create(3, CAL, {n: "M" for n in names}, CAL["com"]["tick_period"])
+    d3 = create(3, CAL, {n: 1 for n in names}, CAL["com"]["tick_period"])
     m = CAL["model"]
     U_oc, I_em, Uf, Ub, size = 3.6, 50.0, 300.0, 700.0, 15.0
-    s = {"model": (0.0, Uf, I_em, 0.0, U_oc)}
+    E_oc = m["n_cells"] * U_oc
     # r2 = n U_oc - n R_i I_em |U_f| / U_b - U_b, with U_b and U_b + size
     by_hand = -m["n_cells"] * m["R_i"] * I_em * Uf * (1.0 / (Ub + size) - 1.0 / Ub) - size
-    assert d3.fault_effect("T2", "f_U_batt_sens_b", size, s, {"U_batt_b": Ub}) == pytest.approx(by_hand)
+    assert d3.fault_effect(size, {"U_batt_b": Ub}, E_oc, I_em, Uf) == pytest.approx(by_hand)
 
 
 def test_clearing_never_empties_the_candidates():
@@ -93,10 +101,10 @@ def test_clearing_never_empties_the_candidates():
     x = {"U_em_control": 0.0, "U_em": 0.0, "I_em": 0.0, "w_gb": 0.0, "gear": 0.0,
          "I_batt": 0.0, "SoC_est": 0.6, "w_ice": 0.0, "clutch": 0.0, "ice_controller": 0.0,
          "T_brake_control": 0.0}
-    usable = frozenset({"M"})
-    state["failed"] = 1 << k5                  # T5 latched: its set is {f_em_R, f_U_em_sens}
+    usable = 1
+    state.diag.failed = 1 << k5                  # T5 latched: its set is {f_em_R, f_U_em_sens}
     assert d.step(state, x, usable).candidates == d.masks[k5] & ~usens
-    state["failed"] = 1 << d.test_names.index("T1") | 1 << k5     # {f_U_em_sens} alone
+    state.diag.failed = 1 << d.test_names.index("T1") | 1 << k5     # {f_U_em_sens} alone
     assert d.step(state, x, usable).candidates == usens
 
 

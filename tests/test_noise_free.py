@@ -93,15 +93,14 @@ def drive():
 
 
 def _run(com, ticks, system: int, cal: dict, core: str = "python"):
-    signal_message = {s.name: m.name for m in com.messages for s in m.signals}
-    d = diagnoser(system, cal, core) or create(system, cal, signal_message,
+    d = diagnoser(system, cal, core) or create(system, cal, com.signal_bit,
                                                cal["com"]["tick_period"])
-    state, usable = d.init_state(), frozenset(com.names)
+    state = d.init_state()
     r, valid, gear = [], [], []
     for t in ticks:
-        out = d.step(state, t.values, usable - t.timed_out)
-        r.append([x["r"] for x in out.tests])
-        valid.append([x["valid"] for x in out.tests])
+        out = d.step(state, t.values, t.usable)      # the messages not timed out, as a mask
+        r.append([x.r for x in out.tests])
+        valid.append([x.valid for x in out.tests])
         gear.append(out.gear)
     return d.test_names, np.array(r), np.array(valid, dtype=bool), np.array(gear)
 

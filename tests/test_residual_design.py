@@ -10,6 +10,7 @@ import numpy as np
 
 from ecu_diag.calibration import load_calibration
 from ecu_diag.driveline import ResidualFilter
+from ecu_diag.equations import residual_filter_init, residual_filter_step
 from ecu_diag.systems.system1 import System1
 from bench.calibrate import MIN_TICKS, N_GEARS, derive
 
@@ -21,11 +22,12 @@ def _run_filter(tau, w, b, a=1500.0, alpha=0.1):
     rf = ResidualFilter(alpha, DT, tau)
     g = rf.g
     w_in = w[0]
-    st = rf.init(a, w_in, b[0])
+    x, b_f = residual_filter_init(rf, a, w_in, b[0])
     out = []
     for wk, bk in zip(w, b):
         w_in += g * (wk - w_in)
-        out.append(rf.step(st, a, bk, w_in))
+        r, x, b_f = residual_filter_step(rf, x, b_f, a, bk, w_in)
+        out.append(r)
     return np.array(out)
 
 
@@ -66,7 +68,7 @@ def _system1(latch: bool, nu_by_gear=None):
         t["nu"], t["J"] = 1.0, 10.0
     if nu_by_gear is not None:
         cal["system1"]["tests"]["T1"]["nu"] = nu_by_gear
-    msgs = {s: "M" for s in ("U_em_control", "U_em", "T_em", "w_gb", "gear", "I_em", "I_batt",
+    msgs = {s: 1 for s in ("U_em_control", "U_em", "T_em", "w_gb", "gear", "I_em", "I_batt",
                               "SoC_est")}
     return System1(cal, msgs, DT)
 
@@ -81,12 +83,12 @@ def test_a_latched_alarm_stays_when_the_test_quantity_falls_back():
         d = _system1(latch)
         st = d.init_state()
         for _ in range(20):
-            out = d.step(st, _inputs(5.0), frozenset({"M"}))   # s = 4 a tick: T passes J = 10
-        assert out.tests[0]["alarm"]
+            out = d.step(st, _inputs(5.0), 1)   # s = 4 a tick: T passes J = 10
+        assert out.tests[0].alarm
         for _ in range(200):
-            out = d.step(st, _inputs(0.0), frozenset({"M"}))   # T decays to 0
-        assert out.tests[0]["T"] == 0.0
-        assert out.tests[0]["alarm"] is latch
+            out = d.step(st, _inputs(0.0), 1)   # T decays to 0
+        assert out.tests[0].T == 0.0
+        assert out.tests[0].alarm is latch
 
 
 def test_nu_follows_the_selected_gear():
@@ -96,8 +98,8 @@ def test_nu_follows_the_selected_gear():
     for gear, alarms in ((5, True), (4, False)):
         st = d.init_state()
         for _ in range(20):
-            out = d.step(st, _inputs(5.0, gear), frozenset({"M"}))
-        assert out.gear == gear and out.tests[0]["alarm"] is alarms
+            out = d.step(st, _inputs(5.0, gear), 1)
+        assert out.gear == gear and out.tests[0].alarm is alarms
 
 
 def test_calibration_gives_each_gear_its_own_percentile_and_sparse_gears_the_overall_one():
@@ -118,8 +120,8 @@ def test_a_low_passed_residual_starts_on_its_first_valid_value_then_follows_the_
     d = _system1(False)
     d.r_gain[0] = g = 1.0 - np.exp(-DT / 0.1)       # as lowpass_tau_s = 0.1 in the calibration
     st = d.init_state()
-    assert d.step(st, _inputs(5.0), frozenset({"M"})).tests[0]["r"] == 5.0
-    r = d.step(st, _inputs(0.0), frozenset({"M"})).tests[0]["r"]
+    assert d.step(st, _inputs(5.0), 1).tests[0].r == 5.0
+    r = d.step(st, _inputs(0.0), 1).tests[0].r
     assert abs(r - 5.0 * (1.0 - g)) < 1e-12
 
 
@@ -130,13 +132,13 @@ def test_the_extra_test_T7_of_system3_runs_only_when_enabled():
         for t in cal["system3"]["tests"].values():
             t["nu"], t["J"] = 1.0, 10.0
         cal["system3"]["tests"]["T7"]["enabled"] = enabled
-        d = System3(cal, {s: "M" for r in System3.reads.values() for s in r}, DT)
+        d = System3(cal, {s: 1 for r in System3.reads.values() for s in r}, DT)
         names = ["T1", "T2", "T3", "T4", "T5", "T6"] + (["T7"] if enabled else [])
         assert d.test_names == names and d.t7 is enabled
         x = {s: 0.0 for r in System3.reads.values() for s in r} | {"SoC_est": 0.5, "gear": 6.0,
                                                                   "clutch": 1.0, "w_gb": 50.0}
         st = d.init_state()
-        out = d.step(st, x, frozenset({"M"}))
+        out = d.step(st, x, 1)
         assert len(out.tests) == len(names)
 
 
@@ -154,7 +156,7 @@ def test_U_filt_is_the_filter_of_the_voltages_of_the_ticks_before():
         U = 150.0 if k < 50 else 220.0                  # a step at tick 50
         T_em = (U_filt - w_em * m["k_a"]) * m["k_i"] / m["R_em"]
         x = _inputs(0.0, gear) | {"U_em_control": U, "U_em": U, "T_em": T_em, "w_gb": w_gb}
-        worst = max(worst, abs(d.step(st, x, frozenset({"M"})).tests[1]["r"]))
+        worst = max(worst, abs(d.step(st, x, 1).tests[1].r))
         U_filt += g * (U - U_filt)
     assert worst < 1e-9        # one tick early, the step alone gave 0.12 x 70 V x k_i / R_em
 
@@ -164,7 +166,7 @@ def _system3(**inputs):
     cal = copy.deepcopy(CAL)
     for t in cal["system3"]["tests"].values():
         t["nu"], t["J"] = 1e9, 1e12
-    d = System3(cal, {s: "M" for r in System3.reads.values() for s in r}, DT)
+    d = System3(cal, {s: 1 for r in System3.reads.values() for s in r}, DT)
     x = {s: 0.0 for r in System3.reads.values() for s in r} | {
         "SoC_est": 0.5, "gear": 6.0, "clutch": 1.0, "w_gb": 50.0} | inputs
     return d, x
@@ -186,9 +188,9 @@ def test_system3_T4_is_not_valid_where_the_roots_of_4_8_are_left_to_the_noise():
         d, x = _system3(U_batt_a=U, U_batt_b=U, U_em_control=150.0)
         st = d.init_state()
         for _ in range(round(14.0 / DT)):          # past the 3 s delay and the 10 s hold-off
-            out = d.step(st, x, frozenset({"M"}))
-        assert out.tests[2]["valid"]                 # T3: the model is valid
-        assert out.tests[3]["valid"] is posed        # T4: only where (4.8) is posed
+            out = d.step(st, x, 1)
+        assert out.tests[2].valid                 # T3: the model is valid
+        assert out.tests[3].valid is posed        # T4: only where (4.8) is posed
 
 
 def _system2(enabled=True):
@@ -197,7 +199,7 @@ def _system2(enabled=True):
     for t in cal["system2"]["tests"].values():
         t["nu"], t["J"] = 1e9, 1e12
     cal["system2"]["tests"]["T5"]["enabled"] = enabled
-    return System2(cal, {s: "M" for r in System2.reads.values() for s in r}, DT)
+    return System2(cal, {s: 1 for r in System2.reads.values() for s in r}, DT)
 
 
 def test_system2_T5_sees_an_offset_on_U_em_sens_in_full_and_not_the_power_electronics():
@@ -216,10 +218,10 @@ def test_system2_T5_sees_an_offset_on_U_em_sens_in_full_and_not_the_power_electr
             x = {s: 0.0 for r in d.reads.values() for s in r} | {
                 "U_em_control": U_control, "U_em": U + offset, "I_em": (U_filt - w_em * m["k_a"]) / m["R_em"],
                 "w_gb": w_gb, "gear": float(gear), "SoC_est": 0.5}
-            out = d.step(st, x, frozenset({"M"}))
-            r1.append(out.tests[0]["r"])
-            r5.append(out.tests[4]["r"])
-            assert out.tests[4]["valid"]                                  # valid in gear
+            out = d.step(st, x, 1)
+            r1.append(out.tests[0].r)
+            r5.append(out.tests[4].r)
+            assert out.tests[4].valid                                  # valid in gear
             U_filt += g * (U - U_filt)
         assert np.allclose(r5, offset, atol=1e-9)       # the offset whole; k_pe not at all
         assert (abs(r1[-1]) > 100.0) is (k_pe != 1.0)   # T1 sees k_pe: U_em_control = 2 U_em
@@ -230,6 +232,6 @@ def test_the_extra_test_T5_of_system2_runs_only_when_enabled():
         d = _system2(enabled)
         assert d.test_names == ["T1", "T2", "T3", "T4"] + (["T5"] if enabled else [])
         x = {s: 0.0 for r in d.reads.values() for s in r} | {"SoC_est": 0.5, "gear": 7.0}
-        out = d.step(d.init_state(), x, frozenset({"M"}))
+        out = d.step(d.init_state(), x, 1)
         assert len(out.tests) == len(d.test_names)
-        assert out.tests[-1]["valid"] is enabled       # T5 is valid in gear; T4 not yet
+        assert out.tests[-1].valid is enabled       # T5 is valid in gear; T4 not yet

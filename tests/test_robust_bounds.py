@@ -71,15 +71,14 @@ def _worst_excess(com, ticks, soc_err, robust: bool, system: int = 1) -> dict[st
     sc["robust"] = robust
     for t in sc["tests"].values():          # thresholds do not matter here: no alarm
         t["nu_robust"], t["J_robust"] = t["nu"], t["J"]
-    d = create(system, cal, {s.name: m.name for m in com.messages for s in m.signals},
-               cal["com"]["tick_period"])
+    d = create(system, cal, com.signal_bit, cal["com"]["tick_period"])
     state, worst = d.init_state(), dict.fromkeys(d.test_names, -np.inf)
     for t in ticks:
-        out = d.step(state, t.values, frozenset(com.names) - t.timed_out)
+        out = d.step(state, t.values, t.usable)
         for name, x in zip(d.test_names, out.tests):
-            if x["valid"]:
+            if x.valid:
                 tol = tolerance(system, name, RATIOS[out.gear], soc_err)
-                worst[name] = max(worst[name], abs(x["r"]) - x["bound"] - tol)
+                worst[name] = max(worst[name], abs(x.r) - x.bound - tol)
     return worst
 
 

@@ -31,12 +31,11 @@ def test_dynamic_tests_wait_3_s_after_engagement_and_10_s_more_for_the_cusum(sys
     cal = SPEC
     com, ticks, _ = decoded_ticks(build("test", {"cycle": "ftp75", "seed": 2, "duration_s": 120.0,
                                               "noise": SYSTEM_NOISE[system]}))
-    d = create(system, cal, {s.name: m.name for m in com.messages for s in m.signals},
-               cal["com"]["tick_period"])
+    d = create(system, cal, com.signal_bit, cal["com"]["tick_period"])
     state, k3 = d.init_state(), d.test_names.index("T3")
     valid, engaged, prev_gear = [], [], 0
     for t in ticks:
-        valid.append(d.step(state, t.values, frozenset(com.names)).tests[k3]["valid"])
+        valid.append(d.step(state, t.values, com.all_messages).tests[k3].valid)
         # the sensors of a tick were sampled in the gear of the tick before
         engaged.append(prev_gear >= 1 and t.values["clutch"] >= 0.5)
         prev_gear = int(round(t.values["gear"]))

@@ -4,8 +4,8 @@
 ``make core``), declares every function's argument and result types, and reads
 ``CORE_CALIBRATION`` as a ctypes structure of the generated layout. Its methods take and
 return what the Python functions of the same name do (``crc8_sae_j1850(bytes)``,
-``candidates(alarmed, masks, all_faults)``, ``Driveline``, ``ResidualFilter`` and
-``Validity`` objects; ``com(timeout_ticks)`` an ``ecu_diag.com.Com`` over src/com.c;
+``candidates(alarmed, masks, all_faults)``, ``equations``, ecu_diag.equations' functions,
+and ``Validity`` objects; ``com(timeout_ticks)`` an ``ecu_diag.com.Com`` over src/com.c;
 ``system1()``, ``system2()`` and ``system3()`` diagnosis systems with their Python
 systems' ``init_state`` and ``step`` over src/system1.c, src/system2.c, src/system3.c and
 src/diagnosis.c), so a test holds the two side by side.
@@ -34,7 +34,7 @@ class CoreNotBuilt(OSError):
 
 
 class ValidityOut(ctypes.Structure):
-    """driveline_validity_t of include/driveline.h."""
+    """dyn_validity_t of include/dynamic.h."""
     _fields_ = [("engaged", ctypes.c_int32), ("valid", ctypes.c_bool), ("start", ctypes.c_bool),
                 ("update", ctypes.c_bool)]
 
@@ -85,21 +85,22 @@ class Core:
             "e2e_crc8_sae_j1850": (u8, [ctypes.POINTER(u8), size]),
             "e2e_frame_crc": (u8, [ctypes.POINTER(u8), size, size]),
             "e2e_next_counter": (u8, [u8]),
-            "cusum_step": (real, [real] * 3),
             "isolation_candidates": (u32, [u32, ctypes.POINTER(u32), i32, u32]),
             "truck_model_interp": (real, [real, ctypes.POINTER(real), ctypes.POINTER(real), i32]),
-            "truck_model_battery_current": (real, [real] * 5),
             "truck_model_battery_current_bound": (real, [real] * 11),
             "truck_model_em_torque_bound": (real, [real] * 8),
             "truck_model_power_balance_bound": (real, [real] * 6),
-            "driveline_a": (real, [dl, i32, real]),
-            "driveline_T_ice": (real, [dl, real, real]),
-            "driveline_fuel_rate": (real, [dl, real, real]),
-            "driveline_b": (real, [dl, i32] + [real] * 6),
-            "driveline_road_bound": (real, [dl] + [real] * 4),
-            "driveline_residual_filter_init": (None, [rf, ctypes.POINTER(real)] + [real] * 3),
-            "driveline_residual_filter_step": (real, [rf, ctypes.POINTER(real)] + [real] * 3),
-            "driveline_validity_step": (ValidityOut, [val, i32, ctypes.c_bool]),
+            "truck_model_road_bound": (real, [dl] + [real] * 4),
+            **{f"eq_{name}": (real, [real] * n) for name, n in _REAL_EQUATIONS.items()},
+            "eq_root_discriminant": (real, [real, real, i32]),
+            "eq_em_current_root": (real, [real, real, i32]),
+            "eq_engine_torque": (real, [dl, real, real]),
+            "eq_fuel_rate": (real, [dl, real, real]),
+            "eq_wheel_torque_a": (real, [dl, real, real]),
+            "eq_wheel_torque_b": (real, [dl] + [real] * 7),
+            "eq_residual_filter_init": (None, [rf, ctypes.POINTER(real)] + [real] * 3),
+            "eq_residual_filter_step": (real, [rf, ctypes.POINTER(real)] + [real] * 3),
+            "dyn_validity_step": (ValidityOut, [val, i32, ctypes.c_bool]),
             "com_init": (None, [com_p, i32]),
             "com_receive": (i32, [com_p, u32, ctypes.c_bool, ctypes.c_bool, ctypes.POINTER(u8),
                                   u8, tick_p]),
@@ -133,11 +134,10 @@ class Core:
                                    "run make core") from None
             f.restype, f.argtypes = restype, argtypes
         # the Python module-level functions of ecu_diag.truck_model, one for one
-        self.battery_current = lib.truck_model_battery_current
         self.battery_current_bound = lib.truck_model_battery_current_bound
         self.em_torque_bound = lib.truck_model_em_torque_bound
         self.power_balance_bound = lib.truck_model_power_balance_bound
-        self.cusum_step = lib.cusum_step
+        self.equations = Equations(self)
         self.next_counter = lib.e2e_next_counter
         # the library's orders of messages, values and refusals, which its ticks and
         # counters follow: the DBC's, as the generator wrote them (com_plant.h)
@@ -166,13 +166,18 @@ class Core:
         n = len(xs)
         return self.lib.truck_model_interp(x, (self.real * n)(*xs), (self.real * n)(*ys), n)
 
-    # -- ecu_diag.driveline ---------------------------------------------------------------
-    def driveline(self) -> Driveline:
-        """The calibration's Driveline, CORE_CALIBRATION.derived.driveline."""
-        return Driveline(self, self.calibration.derived.driveline)
+    def road_bound(self, dl, m: float, d_m: float, d_Cr: float, grade: float) -> float:
+        """truck_model.road_bound over a core_driveline_t (driveline())."""
+        return self.lib.truck_model_road_bound(ctypes.byref(dl), m, d_m, d_Cr, grade)
 
-    def residual_filter(self, alpha: float, e: float, g: float) -> ResidualFilter:
-        return ResidualFilter(self, self.types["core_residual_filter_t"](alpha, e, g))
+    # -- ecu_diag.driveline's records ------------------------------------------------------
+    def driveline(self):
+        """The calibration's Driveline record, CORE_CALIBRATION.derived.driveline."""
+        return self.calibration.derived.driveline
+
+    def residual_filter(self, alpha: float, e: float, g: float):
+        """A ResidualFilter record, a core_residual_filter_t."""
+        return self.types["core_residual_filter_t"](alpha, e, g)
 
     def validity(self, delay: int, holdoff: int) -> Validity:
         return Validity(self, self.types["core_validity_t"](delay, holdoff))
@@ -198,48 +203,48 @@ class Core:
         return CSystem3(self, report)
 
 
-class Driveline:
-    """ecu_diag.driveline.Driveline's methods over a core_driveline_t."""
-
-    def __init__(self, core: Core, constants):
-        self.lib, self.dl = core.lib, ctypes.byref(constants)
-        self.constants = constants
-
-    def a(self, gear: int, m: float) -> float:
-        return self.lib.driveline_a(self.dl, gear, m)
-
-    def T_ice(self, ice_controller: float, w_ice: float) -> float:
-        return self.lib.driveline_T_ice(self.dl, ice_controller, w_ice)
-
-    def fuel_rate(self, ice_controller: float, w_ice: float) -> float:
-        return self.lib.driveline_fuel_rate(self.dl, ice_controller, w_ice)
-
-    def b(self, gear: int, m: float, w_gb: float, w_ice: float, T_ice: float, T_em: float,
-          T_brake_control: float) -> float:
-        return self.lib.driveline_b(self.dl, gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control)
-
-    def road_bound(self, m: float, d_m: float, d_Cr: float, grade: float) -> float:
-        return self.lib.driveline_road_bound(self.dl, m, d_m, d_Cr, grade)
+# the functions of src/equations.c of real_t arguments only: their number
+_REAL_EQUATIONS = {"em_current": 4, "em_torque": 5, "em_voltage": 4, "em_speed": 4,
+                   "battery_current_of_em": 5, "em_current_of_battery": 3, "battery_voltage": 3,
+                   "battery_current_of_voltage": 3, "battery_current": 5, "lowpass": 3,
+                   "cusum_step": 3}
 
 
-class ResidualFilter:
-    """ecu_diag.driveline.ResidualFilter over a core_residual_filter_t: the state is a
-    list [x, b_f], updated in place by step as the Python's."""
+class Equations:
+    """ecu_diag.equations over src/equations.c: the same functions of the same arguments;
+    ``dl`` and ``rf`` are the library's records (Core.driveline(), Core.residual_filter())."""
 
-    def __init__(self, core: Core, constants):
-        self.lib, self.real, self.rf = core.lib, core.real, ctypes.byref(constants)
-        self.constants = constants
+    def __init__(self, core: Core):
+        lib, self._real = core.lib, core.real
+        for name in _REAL_EQUATIONS:
+            setattr(self, name, getattr(lib, f"eq_{name}"))
+        self.root_discriminant, self.em_current_root = lib.eq_root_discriminant, lib.eq_em_current_root
+        self._lib = lib
 
-    def init(self, a: float, w_init: float, b: float) -> list[float]:
-        x = (self.real * 2)()
-        self.lib.driveline_residual_filter_init(self.rf, x, a, w_init, b)
-        return list(x)
+    def engine_torque(self, dl, ice_controller: float, w_ice: float) -> float:
+        return self._lib.eq_engine_torque(ctypes.byref(dl), ice_controller, w_ice)
 
-    def step(self, st: list[float], a: float, b: float, w: float) -> float:
-        x = (self.real * 2)(*st)
-        r = self.lib.driveline_residual_filter_step(self.rf, x, a, b, w)
-        st[:] = list(x)
-        return r
+    def fuel_rate(self, dl, ice_controller: float, w_ice: float) -> float:
+        return self._lib.eq_fuel_rate(ctypes.byref(dl), ice_controller, w_ice)
+
+    def wheel_torque_a(self, dl, u_gb: float, m: float) -> float:
+        return self._lib.eq_wheel_torque_a(ctypes.byref(dl), u_gb, m)
+
+    def wheel_torque_b(self, dl, u_gb: float, m: float, w_gb: float, w_ice: float, T_ice: float,
+                       T_em: float, T_brake_control: float) -> float:
+        return self._lib.eq_wheel_torque_b(ctypes.byref(dl), u_gb, m, w_gb, w_ice, T_ice, T_em,
+                                           T_brake_control)
+
+    def residual_filter_init(self, rf, a: float, w_init: float, b: float) -> tuple[float, float]:
+        x = (self._real * 2)()
+        self._lib.eq_residual_filter_init(ctypes.byref(rf), x, a, w_init, b)
+        return x[0], x[1]
+
+    def residual_filter_step(self, rf, x: float, b_f: float, a: float, b: float, w: float
+                             ) -> tuple[float, float, float]:
+        st = (self._real * 2)(x, b_f)
+        r = self._lib.eq_residual_filter_step(ctypes.byref(rf), st, a, b, w)
+        return r, st[0], st[1]
 
 
 class Validity:
@@ -250,7 +255,7 @@ class Validity:
         self.constants = constants
 
     def step(self, ticks_engaged: int, engaged: bool) -> tuple[int, bool, bool, bool]:
-        out = self.lib.driveline_validity_step(self.v, ticks_engaged, engaged)
+        out = self.lib.dyn_validity_step(self.v, ticks_engaged, engaged)
         return out.engaged, out.valid, out.start, out.update
 
 
@@ -292,6 +297,7 @@ class CCom:
     def __init__(self, core: Core, timeout_ticks: int):
         self.lib = core.lib
         self.names = core.com_messages
+        self.all_messages = (1 << len(self.names)) - 1
         self._values = core.com_values
         self.state = core.com_t()
         self._ref = ctypes.byref(self.state)
@@ -305,6 +311,7 @@ class CCom:
             fresh = frozenset(m for k, m in enumerate(self.names) if t.fresh >> k & 1)
             timed_out = frozenset(m for k, m in enumerate(self.names) if t.timed_out >> k & 1)
             out.append(Tick(t.tick, dict(zip(self._values, t.values)), fresh, timed_out,
+                            self.all_messages & ~t.timed_out,
                             t.outage_from if t.has_outage_from else None))
         return out
 
@@ -398,20 +405,15 @@ def _diag_types(real, n: dict[str, int]) -> tuple[type, ...]:
             System3State)
 
 
-def outputs_of(out) -> Outputs:
-    """A diag_outputs_t as the Python system's Outputs (its tests' dicts in its order)."""
-    tests = [{"valid": t.valid, "alarm": t.alarm, "T_over_J": t.T_over_J, "r": t.r, "T": t.T,
-              "bound": t.bound} for t in out.tests[:out.n_tests]]
-    return Outputs(tests, out.candidates, out.alarmed, out.gear)
-
-
 class CSystem:
     """A diagnosis system's ``init_state`` and ``step(state, x, usable)`` over
     src/system<number>.c (CSystem1: ecu_diag.systems.system1.System1's over src/system1.c,
     CSystem2 and CSystem3 alike): the state is a system<number>_state_t, x the tick's
-    values by name, usable the names of the messages not timed out; step returns the same
-    Outputs (floats of the library's real_t). Also the attributes the ECU reads of a system: ``faults``,
-    ``masks``, ``test_names``, ``n_tests``, ``all_faults``, ``J``, ``robust``."""
+    values by name, usable the mask of the messages not timed out (Tick.usable). step
+    returns the system's one Outputs, as the Python's: its tests are views of the C's
+    diag_outputs_t (floats of the library's real_t), written in place each tick. Also the
+    attributes the ECU reads of a system: ``faults``, ``masks``, ``test_names``,
+    ``n_tests``, ``all_faults``, ``J``, ``robust``, ``needs``."""
 
     number = 0
 
@@ -429,34 +431,36 @@ class CSystem:
         self.all_faults = sc.all_faults
         self.robust, self.latch = sc.robust, sc.latch_alarms
         self.J = [sc.tests[k].J_robust if sc.robust else sc.tests[k].J for k in range(sc.n_tests)]
-        self.needs = [frozenset(m for b, m in enumerate(core.com_messages)
-                                if sc.tests[k].needs >> b & 1) for k in range(sc.n_tests)]
-        self._values = core.com_values
-        self._bit = {m: 1 << b for b, m in enumerate(core.com_messages)}
-        self._real_values = core.real * len(self._values)
-        self._out = core.diag_outputs_t()
+        self.needs = [sc.tests[k].needs for k in range(sc.n_tests)]
+        self._names = core.com_values
+        self._values = (core.real * len(self._names))()
+        self._c_out = core.diag_outputs_t()
+        self._refs = (self.cal, ctypes.byref(self._c_out))
+        self._out = Outputs([self._c_out.tests[k] for k in range(self.n_tests)])
         self.reports = 0                         # calls of the reporting function
         self._user_report = report
         self._report = core.diag_report_t(self._on_report)
 
+    def _outputs(self) -> Outputs:
+        o, c = self._out, self._c_out
+        o.candidates, o.alarmed, o.gear = c.candidates, c.alarmed, c.gear
+        return o
+
     def _on_report(self, ctx, out) -> None:
         self.reports += 1
         if self._user_report is not None:
-            self._user_report(outputs_of(out.contents))
+            self._user_report(self._outputs())
 
     def init_state(self):
         state = self._state_t()
         self._init(ctypes.byref(state))
         return state
 
-    def usable_mask(self, usable) -> int:
-        return sum(self._bit[m] for m in usable)
-
-    def step(self, state, x: dict[str, float], usable) -> Outputs:
-        values = self._real_values(*(x[name] for name in self._values))
-        self._step(self.cal, ctypes.byref(state), values, self.usable_mask(usable),
-                   ctypes.byref(self._out), self._report, None)
-        return outputs_of(self._out)
+    def step(self, state, x: dict[str, float], usable: int) -> Outputs:
+        self._values[:] = [x[name] for name in self._names]
+        self._step(self._refs[0], ctypes.byref(state), self._values, usable, self._refs[1],
+                   self._report, None)
+        return self._outputs()
 
 
 class CSystem1(CSystem):

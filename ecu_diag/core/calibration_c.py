@@ -36,18 +36,21 @@ The rules, by which a reader maps a TOML key to its C member:
   as the schema has J > 0); a system that lacks the pair its robust flag picks is
   refused, as systems/base.py refuses it.
 - ``CORE_CALIBRATION.derived`` holds what the step would otherwise compute from the above:
-  reciprocals of the constants it divides by, R_pack, the gain of tau_U, and the
-  Driveline object's constants (``core_driveline_t``). No ``exp`` runs on board: every
-  filter gain is ``truck_model.filter_gain`` (or ResidualFilter's ``exp(-alpha dt)``) here.
+  the fields ``DERIVED`` of the Python's compiled record (``ecu_diag.constants.Model``:
+  reciprocals, R_pack, the gain of tau_U, 1/(u_em u_gb) per gear) and its Driveline
+  record's constants (``core_driveline_t``), taken from the records themselves. No
+  ``exp`` runs on board: every filter gain is ``equations.filter_gain`` (or
+  ResidualFilter's ``exp(-alpha dt)``) here.
 """
 
 from __future__ import annotations
 
-import math
 
 from ecu_diag import calibration_schema as schema
 from ecu_diag.calibration_schema import Flag, Number, Numbers, Text
 from ecu_diag.core.cstruct import BOOL, INT32, REAL, TEXT, UINT32, Dim, Field, Scalar, Struct
+from ecu_diag.com import signal_bits
+from ecu_diag.constants import DERIVED
 from ecu_diag.driveline import Driveline
 from ecu_diag.isolation import fault_masks
 from ecu_diag.systems import create
@@ -120,27 +123,16 @@ def _dtc(dtc: dict) -> tuple[Field, Field, dict]:
 # -- the systems ---------------------------------------------------------------------------
 
 _GEAR = "CORE_GEAR_TABLE_LEN"
-_DRIVELINE_ATTR = {"drag": "_drag", "roll": "_roll", "fa": "_fa", "fb": "_fb"}
 
 
 def _driveline(dl: Driveline, ratios_dim: Dim) -> tuple[Struct, dict]:
-    """The Driveline object's attributes, and the products and quotients of them its
-    methods compute on every call, computed here as they compute them."""
-    names = ["u_em", "u_f", "r_w", "m0", "J_side", "drag", "roll", "k_roll", "w_bf", "C_r", "g",
-             "c_mass", "eta", "T_loss0", "c_loss", "w_lf", "V_d", "eta_term", "fa", "fb", "p_me0g",
-             "H", "w_stop"]
-    attrs = {_DRIVELINE_ATTR.get(n, n) for n in names} | {"ratios"}
-    assert attrs == set(vars(dl)), f"Driveline's attributes changed: {sorted(set(vars(dl)) ^ attrs)}"
-    value = {n: float(getattr(dl, _DRIVELINE_ATTR.get(n, n))) for n in names}
-    value |= {"n_ratios": len(dl.ratios), "ratios": [float(u) for u in dl.ratios],
-              "r_w_sq": dl.r_w ** 2, "u_f_sq": dl.u_f ** 2, "u_em_u_f": dl.u_em * dl.u_f,
-              "inv_eta": 1.0 / dl.eta, "four_pi": 4.0 * math.pi, "four_pi_H": 4.0 * math.pi * dl.H}
-    docs = {"drag": "Driveline._drag", "roll": "Driveline._roll", "fa": "Driveline._fa",
-            "fb": "Driveline._fb", "r_w_sq": "r_w ** 2", "u_f_sq": "u_f ** 2",
-            "u_em_u_f": "u_em * u_f", "inv_eta": "1 / eta", "four_pi": "4 pi",
-            "four_pi_H": "4 pi H"}
+    """The Driveline record's constants, attribute for attribute (its ratios as n_ratios
+    and the model's table)."""
+    names = [n for n in vars(dl) if n != "ratios"]
+    value = {"n_ratios": len(dl.ratios), "ratios": [float(u) for u in dl.ratios]}
+    value |= {n: float(getattr(dl, n)) for n in names}
     fields = [Field("n_ratios", INT32), Field("ratios", REAL, ratios_dim)]
-    fields += [Field(n, REAL, doc=docs.get(n, "")) for n in value if n not in ("n_ratios", "ratios")]
+    fields += [Field(n, REAL) for n in names]
     return Struct("core_driveline_t", tuple(fields),
                   "ecu_diag.driveline.Driveline's constants, from the Python's own object"), value
 
@@ -151,12 +143,7 @@ def _gear_tables(system, entry: dict, nu_key: str, J_key: str) -> tuple[list[flo
     return system.gear_table(entry[nu_key]), float(entry[J_key])
 
 
-def _needs(system, k: int, message_bit: dict[str, int]) -> int:
-    """Test k's needs (the messages its signals come in) as a bitmask of message_bit's."""
-    return sum(1 << message_bit[m] for m in system.needs[k])
-
-
-def _tests(system, sc: dict, gear: Dim, max_tests: Dim, message_bit: dict[str, int]
+def _tests(system, sc: dict, gear: Dim, max_tests: Dim
            ) -> tuple[list[Field], dict]:
     test_t = Struct("core_test_t", (
         Field("name", TEXT), Field("nu", REAL, gear), Field("J", REAL),
@@ -177,7 +164,7 @@ def _tests(system, sc: dict, gear: Dim, max_tests: Dim, message_bit: dict[str, i
         tests.append({"name": name, "nu": nu, "J": J, "nu_robust": nu_r, "J_robust": J_r,
                       "lowpass_tau_s": float(entry.get("lowpass_tau_s", 0.0)),
                       "r_gain": float(system.r_gain[k]), "residual": order.index(name),
-                      "needs": _needs(system, k, message_bit)})
+                      "needs": system.needs[k]})
     masks = fault_masks(system.faults, system.structure, system.test_names)
     assert masks == system.masks
     fields = [Field("n_tests", INT32), Field("tests", test_t, max_tests),
@@ -185,11 +172,11 @@ def _tests(system, sc: dict, gear: Dim, max_tests: Dim, message_bit: dict[str, i
     return fields, {"n_tests": len(tests), "tests": tests, "masks": masks}
 
 
-def _common(system, sc: dict, dims: dict[str, Dim], message_bit: dict[str, int]
+def _common(system, sc: dict, dims: dict[str, Dim]
             ) -> tuple[Struct, dict]:
     flags = [k for k in schema.COMMON if k != "faults"]
     flag_fields, flag_value = _scalars(schema.COMMON, sc, flags)
-    test_fields, test_value = _tests(system, sc, dims["gear"], dims["tests"], message_bit)
+    test_fields, test_value = _tests(system, sc, dims["gear"], dims["tests"])
     ex_t = Struct("core_exoneration_t", (Field("test", INT32, doc="index into tests"),
                                          Field("fault_bit", UINT32), Field("size", REAL)),
                   "an entry of [systemN.exoneration] (robust systems only)")
@@ -228,12 +215,17 @@ def _dynamic(system, sc: dict) -> tuple[Struct, dict]:
 
 
 # the systems' own members the Python computes from their keys
-_OWN_DERIVED = {3: {"a_soc": ("filter_gain(tick_period, soc_derivative_tau_s)", lambda s: s.a_soc)}}
+_OWN_DERIVED = {3: {
+    "a_soc": ("filter_gain(tick_period, soc_derivative_tau_s)", lambda s: s.a_soc),
+    "C_per_tau": ("C_batt / soc_derivative_tau_s [A]", lambda s: s.C_per_tau),
+    "disc_noise": ("root_disc_sigmas U_batt_sens_sigma / (R_i R_em) [A/V]", lambda s: s.disc_noise),
+    "c1": ("T6's speed error per speed at most [-]", lambda s: s.c1),
+    "c2": ("T6's speed error per current at most [rad/(s A)]", lambda s: s.c2)}}
 
 
-def _system(n: int, system, sc: dict, dims: dict[str, Dim], message_bit: dict[str, int]
+def _system(n: int, system, sc: dict, dims: dict[str, Dim]
             ) -> tuple[Struct, dict]:
-    common_t, common_v = _common(system, sc, dims, message_bit)
+    common_t, common_v = _common(system, sc, dims)
     fields, value = [Field("common", common_t)], {"common": common_v}
     keys = set(schema.SYSTEMS[n])
     if set(schema.DYNAMIC) <= keys:
@@ -250,18 +242,21 @@ def _system(n: int, system, sc: dict, dims: dict[str, Dim], message_bit: dict[st
     return Struct(f"core_system{n}_t", tuple(fields), f"[system{n}]"), value
 
 
-def _derived(cal: dict, system, dl: Driveline, ratios_dim: Dim) -> tuple[Struct, dict]:
-    m, d, dt = cal["model"], cal["model"]["driveline"], cal["com"]["tick_period"]
-    value = {"inv_tick_period": 1.0 / dt, "inv_R_em": 1.0 / m["R_em"], "inv_k_i": 1.0 / m["k_i"],
-             "inv_k_a": 1.0 / m["k_a"], "inv_u_em": 1.0 / m["u_em"], "inv_n_cells": 1.0 / m["n_cells"],
-             "inv_R_i": 1.0 / m["R_i"], "R_pack": float(system.R_pack),
-             "inv_R_pack": 1.0 / system.R_pack, "inv_U_batt_min": 1.0 / m["U_batt_min"],
-             "inv_u_final": 1.0 / d["u_final"], "inv_r_w": 1.0 / d["r_w"], "aU": system.aU}
-    docs = {"R_pack": "n_cells R_i [ohm]", "aU": "filter_gain(tick_period, tau_U): U_filt of (3.5)"}
-    dl_t, dl_v = _driveline(dl, ratios_dim)
-    fields = [Field(k, REAL, doc=docs.get(k, "")) for k in value] + [Field("driveline", dl_t)]
+def _derived(system, gear: Dim, ratios_dim: Dim) -> tuple[Struct, dict]:
+    """ecu_diag.constants.Model's DERIVED fields and its driveline, from a system's own record."""
+    c = system.c
+    value = {k: getattr(c, k) for k in DERIVED}
+    value["to_gb"] = [float(v) for v in c.to_gb]
+    docs = {k: doc for k, doc in _MODEL_DOCS.items() if k in value}
+    dl_t, dl_v = _driveline(c.driveline, ratios_dim)
+    fields = [Field(k, REAL, gear if k == "to_gb" else None, docs.get(k, "")) for k in value]
+    fields.append(Field("driveline", dl_t))
     return (Struct("core_derived_t", tuple(fields), "computed once here, so the step does not"),
             {**value, "driveline": dl_v})
+
+
+_MODEL_DOCS = {"aU": "filter_gain(tick_period, tau_U): U_filt of (3.5)", "R_pack": "n_cells R_i [ohm]",
+               "to_gb": "1 / (u_em u_gb) of gears 0..n_gears, 0 for no gear"}
 
 
 def build(cal: dict, db) -> tuple[Struct, dict]:
@@ -269,9 +264,8 @@ def build(cal: dict, db) -> tuple[Struct, dict]:
     and the CAN database ``db``; raises CalibrationError for a system the ECU refuses."""
     dt = cal["com"]["tick_period"]
     messages = messages_from(db, PLANT)
-    signal_message = {s.name: m.name for m in messages for s in m.signals}
-    message_bit = {m.name: k for k, m in enumerate(messages)}       # com_plant.h's COM_MSG_
-    systems = {n: create(n, cal, signal_message, dt) for n in schema.SYSTEMS}
+    # the systems' needs are masks of com_plant.h's COM_MSG_ bits: the same order
+    systems = {n: create(n, cal, signal_bits(messages), dt) for n in schema.SYSTEMS}
     com_t, com_v = _table("com", schema.COM, cal["com"])
     n_dtc, dtc, dtc_v = _dtc(cal["dtc"])
     model_t, model_v = _model(cal["model"])
@@ -287,10 +281,10 @@ def build(cal: dict, db) -> tuple[Struct, dict]:
     fields = [Field("com", com_t), n_dtc, dtc, Field("model", model_t)]
     value = {"com": com_v, **dtc_v, "model": model_v}
     for n, system in systems.items():
-        t, v = _system(n, system, cal[f"system{n}"], dims, message_bit)
+        t, v = _system(n, system, cal[f"system{n}"], dims)
         fields.append(Field(f"system{n}", t))
         value[f"system{n}"] = v
-    der_t, der_v = _derived(cal, systems[1], Driveline(cal["model"]), ratios_dim)
+    der_t, der_v = _derived(systems[1], dims["gear"], ratios_dim)
     fields.append(Field("derived", der_t))
     value["derived"] = der_v
     return Struct("core_calibration_t", tuple(fields), "the ECU's calibration"), value

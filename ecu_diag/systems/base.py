@@ -25,11 +25,13 @@ Choices beyond the spec, all calibration data:
 from __future__ import annotations
 
 from ecu_diag.calibration import CalibrationError
-from ecu_diag.driveline import Driveline, ResidualFilter, Validity
-from ecu_diag.cusum import cusum_step
-from ecu_diag.diagnoser import Outputs
+from ecu_diag.constants import compile_model
+from ecu_diag.diagnoser import Outputs, TestResult
+from ecu_diag.driveline import ResidualFilter, Validity
+from ecu_diag.equations import cusum_step, filter_gain, lowpass, residual_filter_init, residual_filter_step
 from ecu_diag.isolation import candidates, fault_masks
-from ecu_diag.truck_model import filter_gain
+from ecu_diag.systems.state import DiagState, Filter, Lowpass, Residuals, Speed
+from ecu_diag.truck_model import road_bound
 
 
 class DiagnosisSystem:
@@ -40,14 +42,15 @@ class DiagnosisSystem:
     # (test, fault) pairs whose residual change fault_effect knows: what exoneration may use
     effects: frozenset[tuple[str, str]] = frozenset()
 
-    def __init__(self, calibration: dict, signal_message: dict[str, str], dt: float):
+    def __init__(self, calibration: dict, signal_bit: dict[str, int], dt: float):
+        """``signal_bit``: each signal's message as a usable-message bit (com.signal_bits)."""
         sc = calibration[f"system{self.number}"]
         self.faults: list[str] = sc["faults"]
         tests = sc["tests"]
         # a test with `enabled = false` in the calibration is not run (an extra test's switch)
         self.test_names = [t for t in tests if tests[t].get("enabled", True)]
         self.n_tests = len(self.test_names)
-        order = list(self.reads)                 # the order residuals() returns its tests in
+        order = list(self.reads)                 # the order the residuals come in
         unknown = [t for t in self.test_names if t not in order]
         if unknown:
             raise CalibrationError(f"calibration: system{self.number} has no test {', '.join(unknown)}")
@@ -57,7 +60,7 @@ class DiagnosisSystem:
         self.all_faults = (1 << len(self.faults)) - 1
         self.n_gears = len(calibration["model"]["ratios"])
         # robust: each test's CUSUM also absorbs the bound of what the parameter bounds of
-        # model.bounds can put into its residual (the residuals' ``bounds``), with nu and J
+        # model.bounds can put into its residual (the residuals' bounds), with nu and J
         # of its own calibration on the design set; not robust: the spec's tests
         self.robust = bool(sc.get("robust", False))
         nu_key, J_key = ("nu_robust", "J_robust") if self.robust else ("nu", "J")
@@ -68,14 +71,6 @@ class DiagnosisSystem:
                                    f"--system {self.number}")
         self.nu = [self.gear_table(tests[t][nu_key]) for t in self.test_names]
         self.J = [float(tests[t][J_key]) for t in self.test_names]
-        bounds = calibration["model"].get("bounds", {}) if self.robust else {}
-        # relative bounds of the plant's parameters about the model's [-]
-        self.d_R, self.d_ki = bounds.get("R_em", 0.0), bounds.get("k_i", 0.0)
-        self.d_ka, self.d_Ri = bounds.get("k_a", 0.0), bounds.get("R_i", 0.0)
-        # the truck's mass and rolling resistance [-] and the road's grade |sin theta| [-]:
-        # what no bus signal carries, in the dynamic tests' wheel-torque balance (4.2)
-        self.d_m, self.d_Cr = bounds.get("m", 0.0), bounds.get("C_r", 0.0)
-        self.grade = bounds.get("grade", 0.0)
         self.r_gain = [filter_gain(dt, tests[t]["lowpass_tau_s"]) if tests[t].get("lowpass_tau_s", 0.0) > 0.0
                        else 1.0 for t in self.test_names]
         self.latch = bool(sc.get("latch_alarms", False))
@@ -91,26 +86,30 @@ class DiagnosisSystem:
                                        f" (it can: {', '.join(f'{f2} by {t}' for t, f2 in sorted(self.effects))})")
             self.exoneration.append((self.test_names.index(e["test"]), e["test"], f,
                                      1 << self.faults.index(f), float(e["size"])))
-        self.needs = [frozenset(signal_message[s] for s in self.reads[t]) for t in self.test_names]
-        self.dynamic_needs = frozenset().union(*(n for t, n in zip(self.test_names, self.needs)
-                                                 if t in self.dynamic))
-        self.model = m = calibration["model"]
+        # per enabled test, the messages it reads, as a usable-message mask
+        self.needs = [self._mask(signal_bit, self.reads[t]) for t in self.test_names]
+        self.dynamic_needs = 0
+        for t, n in zip(self.test_names, self.needs):
+            if t in self.dynamic:
+                self.dynamic_needs |= n
+        self.c = compile_model(calibration, dt, self.robust)
         self.dt = dt
-        # the EM and battery constants every system's models use
-        self.k_i, self.k_a, self.R = m["k_i"], m["k_a"], m["R_em"]
-        self.u_em, self.ratios = m["u_em"], m["ratios"]
-        self.n, self.R_i = m["n_cells"], m["R_i"]
-        self.R_pack = self.n * self.R_i
-        self.soc_tab, self.uoc_tab, self.U_min = m["soc_table"], m["U_oc_table"], m["U_batt_min"]
-        self.I_max = m["I_batt_max"]
-        self.aU = filter_gain(dt, m["tau_U"])
         if self.dynamic:
-            self.dl = Driveline(m)
             self.rf = ResidualFilter(sc["alpha"], dt, sc["input_tau_s"])
             self.validity = Validity(dt, sc["engaged_delay_s"], sc["cusum_holdoff_s"])
             self.a_lp = filter_gain(dt, sc["reinit_tau_s"])
             self.a_in = self.rf.g
             self.U_filt_min = sc["U_filt_min"]
+        # written in place every tick: nothing is allocated in the step
+        self._res = Residuals.new(len(self.reads), len(self.exoneration))
+        self._out = Outputs([TestResult() for _ in self.test_names])
+
+    @staticmethod
+    def _mask(signal_bit: dict[str, int], signals) -> int:
+        mask = 0
+        for s in signals:
+            mask |= signal_bit[s]
+        return mask
 
     def gear_table(self, nu) -> list[float]:
         # a number or a table of n_gears + 1 (load_calibration checked which)
@@ -118,139 +117,136 @@ class DiagnosisSystem:
             return [float(nu)] * (self.n_gears + 1)
         return [float(v) for v in nu]
 
-    def init_state(self) -> dict:
-        # r, its bound and valid are also the previous tick's: a residual's low-pass restarts
-        # on becoming valid
-        return {"T": [0.0] * self.n_tests, "r": [0.0] * self.n_tests,
-                "bound": [0.0] * self.n_tests, "valid": [False] * self.n_tests, "failed": 0,
-                "shadow": [0.0] * len(self.exoneration), "exonerated": 0,
-                "gear_cmd": None, "gear": 0, **self.init_residual_state()}
+    def new_diag_state(self) -> DiagState:
+        return DiagState.new(self.n_tests, len(self.exoneration))
 
-    def init_residual_state(self) -> dict:
-        return {}
-
-    def residuals(self, state: dict, x: dict[str, float], usable: frozenset[str]
-                  ) -> tuple[list[float], list[bool]]:
+    def init_state(self):
+        """The system's state record, with everything not yet initialised."""
         raise NotImplementedError
 
-    def bounds(self, state: dict, x: dict[str, float]) -> list[float]:
-        """Each residual's bound [its unit] of what the parameter bounds (model.bounds) can
-        put into it on this tick, in the order of ``reads``; called after ``residuals``,
-        whose values of the tick it may read from ``state``. Zero where not robust."""
-        return [0.0] * len(self.reads)
-
-    def fault_effect(self, test: str, fault: str, size: float, s: dict, x: dict[str, float]) -> float:
-        """The change of ``test``'s residual [its unit] on this tick that ``fault`` of
-        ``size`` would make, for the pairs of ``effects``; called after ``residuals``."""
+    def residuals(self, s, x: dict[str, float], usable: int, res: Residuals) -> None:
+        """The tick's residuals, their validity and, robust, their bounds (what the
+        parameter bounds of model.bounds can put into each on this tick, in its unit;
+        zero where not robust) and each exoneration's fault effect, into ``res`` in the
+        order of ``reads``."""
         raise NotImplementedError
 
-    def exonerate(self, state: dict, x: dict[str, float], alarmed: int, gear: int) -> int:
+    def exonerate(self, d: DiagState, res: Residuals, alarmed: int, gear: int) -> int:
         """The faults cleared on this tick (a bitmask): after the first alarm, each
         exoneration's shadow CUSUM runs on its test's valid ticks, with the test's
         (filtered) r and bound of the tick, and its fault is cleared once the shadow passes
         kappa J while the test has not alarmed. An alarm of the test takes the clearing
         back and restarts its evidence; no alarm (latch off) starts everything again."""
-        shadow = state["shadow"]
+        shadow = d.shadow
         if not alarmed:
             for j in range(len(shadow)):
                 shadow[j] = 0.0
-            state["exonerated"] = 0
+            d.exonerated = 0
             return 0
         cleared = 0
-        for j, (k, test, fault, bit, size) in enumerate(self.exoneration):
+        for j, (k, _test, _fault, bit, _size) in enumerate(self.exoneration):
             if alarmed >> k & 1:
                 shadow[j] = 0.0
-                state["exonerated"] &= ~(1 << j)
+                d.exonerated &= ~(1 << j)
                 continue
-            if state["valid"][k] and not state["exonerated"] >> j & 1:
-                d = abs(self.fault_effect(test, fault, size, state, x))
-                e = state["shadow"][j] + d - abs(state["r"][k]) - self.nu[k][gear] - state["bound"][k]
-                state["shadow"][j] = e if e > 0.0 else 0.0
-                if state["shadow"][j] > self.kappa * self.J[k]:
-                    state["exonerated"] |= 1 << j
-            if state["exonerated"] >> j & 1:
+            if d.valid[k] and not d.exonerated >> j & 1:
+                e = shadow[j] + abs(res.effect[j]) - abs(d.r[k]) - self.nu[k][gear] - d.bound[k]
+                shadow[j] = e if e > 0.0 else 0.0
+                if shadow[j] > self.kappa * self.J[k]:
+                    d.exonerated |= 1 << j
+            if d.exonerated >> j & 1:
                 cleared |= bit
         return cleared
 
-    def voltage_filter(self, s: dict, key: str, u: float) -> float:
+    def voltage_filter(self, f: Lowpass, u: float) -> float:
         """U_filt of (2.3) at this tick's sampling instant: the 0.1 s filter (3.5) of the
         voltages of the ticks before. The tick's U_em_control, sent with the sensors
         sampled at the same instant, is applied from that instant on, so it enters the
         state after; using it at once put U_filt one tick early (a residual error of
         tau_U^-1 dt (U_em - U_filt) times the torque at every step of U_em)."""
-        y = u if s[key] is None else s[key]
-        s[key] = y + self.aU * (u - y)
+        y = f.y if f.initialised else u
+        f.y, f.initialised = lowpass(y, u, self.c.aU), True
         return y
 
-    def sampled_gear(self, s: dict, x: dict[str, float]) -> int:
+    def sampled_gear(self, d: DiagState, x: dict[str, float]) -> int:
         """The gear the tick's sensors were sampled in: the gear command of the tick
         before. Like U_em_control, the tick's gear is applied from its sampling instant on,
         so at a shift the bus carries the new gear with speeds of the old one (pairing
         them put u_gb(new) w_gb(old) into w_em: 200 N m in System 1's T2 at a shift from
-        neutral into first). Kept in s["gear"], range 0..n_gears."""
+        neutral into first). Kept in d.gear, range 0..n_gears."""
         cmd = min(max(int(round(x["gear"])), 0), self.n_gears)
-        s["gear"] = cmd if s["gear_cmd"] is None else s["gear_cmd"]
-        s["gear_cmd"] = cmd
-        return s["gear"]
+        d.gear = d.gear_cmd if d.has_gear_cmd else cmd
+        d.gear_cmd, d.has_gear_cmd = cmd, True
+        return d.gear
 
-    def speed_filters(self, s: dict, w: float, key_in: str = "w_in", key_lp: str = "w_lp") -> None:
-        """A speed through the input filter and the low-pass of (4.7), in s[key_in] and
-        s[key_lp]; both always run, as w_gb = w_gb,sens holds even while the model is
-        not valid (spec 4.5.2). System 3 also filters its EM-side speed estimates."""
-        if s[key_lp] is None:
-            s[key_lp] = s[key_in] = w
-        s[key_in] += self.a_in * (w - s[key_in])
-        s[key_lp] += self.a_lp * (w - s[key_lp])
+    def speed_filters(self, f: Speed, w: float) -> None:
+        """A speed through the input filter and the low-pass of (4.7); both always run,
+        as w_gb = w_gb,sens holds even while the model is not valid (spec 4.5.2). System 3
+        also filters its EM-side speed estimates."""
+        if not f.started:
+            f.started, f.w_lp, f.w_in = True, w, w
+        f.w_in = lowpass(f.w_in, w, self.a_in)
+        f.w_lp = lowpass(f.w_lp, w, self.a_lp)
 
-    def road_bound(self, s: dict, start: bool, m: float) -> float:
+    def filter_start(self, f: Filter, a: float, w_init: float, b: float) -> None:
+        """(4.7) on f."""
+        f.x, f.b_f = residual_filter_init(self.rf, a, w_init, b)
+
+    def filter_step(self, f: Filter, a: float, b: float, w: float) -> float:
+        """(4.3)-(4.6) on f: the tick's r."""
+        r, f.x, f.b_f = residual_filter_step(self.rf, f.x, f.b_f, a, b, w)
+        return r
+
+    def road_bound(self, x_mass: Filter, w: Speed, start: bool, m: float) -> float:
         """A dynamic test's bound of what the road and the truck off the model put into
-        its residual [N m], on a tick its model is valid: the force of Driveline.road_bound,
-        which the positive, unit-gain filter of (4.3)-(4.6) cannot make larger, and the mass
-        off by d_m in a w': linear, so (m' - m) filt(c w') exactly, with filt(c w') from the
-        filter's own state in s["x_mass"] (w_gb's, also for T6 and T7 of System 3)."""
+        its residual [N m], on a tick its model is valid: the force of truck_model's
+        road_bound, which the positive, unit-gain filter of (4.3)-(4.6) cannot make larger,
+        and the mass off by d_m in a w': linear, so (m' - m) filt(c w') exactly, with
+        filt(c w') from the filter's own state x_mass (w_gb's, also for T6 and T7 of
+        System 3)."""
+        c, dl = self.c, self.c.driveline
         if start:
-            s["x_mass"] = self.rf.init(self.dl.c_mass, s["w_lp"], 0.0)
-        a_w = self.rf.step(s["x_mass"], self.dl.c_mass, 0.0, s["w_in"])
-        return self.dl.road_bound(m, self.d_m, self.d_Cr, self.grade) + self.d_m * m * abs(a_w)
+            self.filter_start(x_mass, dl.c_mass, w.w_lp, 0.0)
+        a_w = self.filter_step(x_mass, dl.c_mass, 0.0, w.w_in)
+        return road_bound(dl, m, c.d_m, c.d_Cr, c.grade) + c.d_m * m * abs(a_w)
 
-    def filtered_bound(self, s: dict, key: str, start: bool, bound: float) -> float:
+    def filtered_bound(self, f: Filter, start: bool, bound: float) -> float:
         """A bound of a dynamic test's b [N m] through the filter its residual goes
         through, (4.3)-(4.6) with a = 0, started like the residual's (4.7): the filter's
         impulse response is positive, so |filt(e)| <= filt(|e|) <= filt(bound)."""
         if start:
-            s[key] = self.rf.init(0.0, 0.0, bound)
-        return self.rf.step(s[key], 0.0, bound, 0.0)
+            self.filter_start(f, 0.0, 0.0, bound)
+        return self.filter_step(f, 0.0, bound, 0.0)
 
-    def dynamic_usable(self, usable: frozenset[str]) -> bool:
-        """All messages the dynamic tests read are fresh (else they re-initialise)."""
-        return self.dynamic_needs <= usable
-
-    def step(self, state: dict, x: dict[str, float], usable: frozenset[str]) -> Outputs:
-        r_all, valid_all = self.residuals(state, x, usable)
-        bound_all = self.bounds(state, x) if self.robust else None
-        r = [r_all[i] for i in self._pick]
-        valid = [valid_all[i] for i in self._pick]
-        gear = state["gear"]                     # the one the residuals used
-        T, alarmed, tests = state["T"], state["failed"] if self.latch else 0, []
+    def step(self, state, x: dict[str, float], usable: int) -> Outputs:
+        """One tick: ``usable`` is the mask of the messages not timed out (Tick.usable).
+        Returns the system's Outputs, written in place."""
+        res, d, out = self._res, state.diag, self._out
+        self.residuals(state, x, usable, res)
+        gear = d.gear                            # the one the residuals used
+        T, alarmed = d.T, d.failed if self.latch else 0
         for k in range(self.n_tests):
-            ok = valid[k] and self.needs[k] <= usable
-            rk = r[k]
-            bk = bound_all[self._pick[k]] if bound_all else 0.0
+            i = self._pick[k]
+            ok = res.valid[i] and self.needs[k] & ~usable == 0
+            rk = res.r[i]
+            bk = res.bound[i] if self.robust else 0.0
             if ok:
-                if state["valid"][k]:
+                if d.valid[k]:
                     # the same low-pass for the bound: |LP(e)| <= LP(|e|) <= LP(bound)
-                    rk = state["r"][k] + self.r_gain[k] * (rk - state["r"][k])
-                    bk = state["bound"][k] + self.r_gain[k] * (bk - state["bound"][k])
+                    rk = lowpass(d.r[k], rk, self.r_gain[k])
+                    bk = lowpass(d.bound[k], bk, self.r_gain[k])
                 T[k] = cusum_step(T[k], rk, self.nu[k][gear] + bk)   # adaptive threshold
             if T[k] > self.J[k]:
                 alarmed |= 1 << k
-            state["r"][k], state["bound"][k], state["valid"][k] = rk, bk, ok
-            tests.append({"valid": ok, "alarm": bool(alarmed >> k & 1), "T_over_J": T[k] / self.J[k],
-                          "r": rk, "T": T[k], "bound": bk})
+            d.r[k], d.bound[k], d.valid[k] = rk, bk, ok
+            o = out.tests[k]
+            o.valid, o.alarm, o.r, o.T, o.T_over_J, o.bound = (
+                ok, bool(alarmed >> k & 1), rk, T[k], T[k] / self.J[k], bk)
         if self.latch:
-            state["failed"] = alarmed
+            d.failed = alarmed
         c = candidates(alarmed, self.masks, self.all_faults)
         if self.exoneration:
-            kept = c & ~self.exonerate(state, x, alarmed, gear)
+            kept = c & ~self.exonerate(d, res, alarmed, gear)
             c = kept if kept else c          # never clear every candidate of an alarm
-        return Outputs(tests, c, alarmed, gear)
+        out.candidates, out.alarmed, out.gear = c, alarmed, gear
+        return out

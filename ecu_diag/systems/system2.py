@@ -15,15 +15,38 @@ T5  an extra test (not in the spec's Table 4.5; `enabled` in the calibration): t
 T3 and T4 are valid with a gear selected and the clutch engaged from 3 s after
 engagement, re-initialised by (4.7), and their CUSUM waits 10 s more; w_gb and b
 enter them through the input filter of ecu_diag.driveline.
-State: filters [V], residual states [x, b_f] [N m], engaged-tick counter, w_gb
+State (System2State): filters [V], residual states [N m], engaged-tick counter, w_gb
 filters [rad/s], fuel used [kg] (for the mass), CUSUM quantities.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
+from ecu_diag.equations import (battery_current, battery_voltage, em_current_of_battery, em_torque,
+                                em_voltage, engine_torque, fuel_rate, wheel_torque_a, wheel_torque_b)
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import (battery_current, battery_current_bound, em_torque_bound, interp,
-                                  power_balance_bound)
+from ecu_diag.systems.state import DiagState, Filter, Lowpass, Speed
+from ecu_diag.truck_model import battery_current_bound, em_torque_bound, interp, power_balance_bound
+
+
+@dataclass(slots=True)
+class System2State:
+    """system2_state_t: what every system keeps; the (3.5) filters of U_em_control and
+    U_em_sens [V], within +-600 V; T3's and T4's (4.3)-(4.6) states [N m]; the
+    engaged-tick counter, 0..delay + holdoff + 1; w_gb's filters [rad/s]; the fuel used
+    [kg], in [0, m_init); and, robust, the mass term's and the bounds' filter states [N m]."""
+    diag: DiagState
+    Uf_c: Lowpass = field(default_factory=Lowpass)
+    Uf_s: Lowpass = field(default_factory=Lowpass)
+    x3: Filter = field(default_factory=Filter)
+    x4: Filter = field(default_factory=Filter)
+    engaged: int = 0
+    w: Speed = field(default_factory=Speed)
+    fuel: float = 0.0
+    x_mass: Filter = field(default_factory=Filter)
+    B3: Filter = field(default_factory=Filter)
+    B4: Filter = field(default_factory=Filter)
 
 
 class System2(DiagnosisSystem):
@@ -40,52 +63,54 @@ class System2(DiagnosisSystem):
         "T5": ("U_em", "I_em", "w_gb", "gear"),
     }
 
-    def init_residual_state(self) -> dict:
-        return {"Uf_c": None, "Uf_s": None, "x3": [0.0, 0.0], "x4": [0.0, 0.0], "engaged": 0,
-                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None, "dyn": None,
-                "x_mass": [0.0, 0.0], "B3": [0.0, 0.0], "B4": [0.0, 0.0]}
+    def init_state(self) -> System2State:
+        return System2State(self.new_diag_state())
 
-    def residuals(self, s, x, usable):
-        Uf_c = self.voltage_filter(s, "Uf_c", x["U_em_control"])
-        Uf_s = self.voltage_filter(s, "Uf_s", x["U_em"])
-        self.speed_filters(s, x["w_gb"])
-        gear = self.sampled_gear(s, x)
-        in_gear = 1 <= gear <= len(self.ratios)
-        u_gb = self.ratios[gear - 1] if in_gear else 0.0
-        w_gb, w_em = x["w_gb"], self.u_em * u_gb * x["w_gb"]
-        E_oc = self.n * interp(x["SoC_est"], self.soc_tab, self.uoc_tab)
-        s["fuel"] += self.dl.fuel_rate(x["ice_controller"], x["w_ice"]) * self.dt
-        m = self.dl.m0 - s["fuel"]
+    def residuals(self, s, x, usable, res):
+        c, dl = self.c, self.c.driveline
+        Uf_c = self.voltage_filter(s.Uf_c, x["U_em_control"])
+        Uf_s = self.voltage_filter(s.Uf_s, x["U_em"])
+        self.speed_filters(s.w, x["w_gb"])
+        gear = self.sampled_gear(s.diag, x)
+        in_gear = 1 <= gear <= c.n_gears
+        u_gb = c.ratio(gear)
+        w_gb, w_em = x["w_gb"], c.u_em * u_gb * x["w_gb"]
+        E_oc = c.n_cells * interp(x["SoC_est"], c.soc_table, c.U_oc_table)
+        s.fuel += fuel_rate(dl, x["ice_controller"], x["w_ice"]) * c.dt
+        m = dl.m0 - s.fuel
+        r, valid = res.r, res.valid
+        r[0] = x["U_em_control"] - x["U_em"]
+        U_f2 = em_voltage(x["I_em"], w_em, c.R_em, c.k_a)
+        I_b2 = battery_current(x["I_em"] * abs(U_f2), E_oc, c.R_pack, c.U_min, c.I_max)
+        r[1] = x["I_batt"] - I_b2
+        r[4] = Uf_s - U_f2               # (2.3) on the sensors: U_filt = R_em I_em + k_a w_em
 
-        r1 = x["U_em_control"] - x["U_em"]
-        U_f2 = x["I_em"] * self.R + w_em * self.k_a
-        I_b2 = battery_current(x["I_em"] * abs(U_f2), E_oc, self.R_pack, self.U_min, self.I_max)
-        r2 = x["I_batt"] - I_b2
-        r5 = Uf_s - U_f2                 # (2.3) on the sensors: U_filt = R_em I_em + k_a w_em
-        s["model"] = (w_em, I_b2, E_oc)  # for bounds
-
-        s["engaged"], model_ok, start, update = self.validity.step(
-            s["engaged"], in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable))
-        r3 = r4 = 0.0
+        engaged = in_gear and x["clutch"] >= 0.5 and self.dynamic_needs & ~usable == 0
+        s.engaged, model_ok, start, update = self.validity.step(s.engaged, engaged)
+        r[2] = r[3] = 0.0
         ok4 = abs(Uf_s) >= self.U_filt_min
-        s["dyn"] = None
+        T_em3, U_b, Uf = 0.0, 0.0, 1.0
         if model_ok:
-            a = self.dl.a(gear, m)
-            T_ice = self.dl.T_ice(x["ice_controller"], x["w_ice"])
-            T_em3 = (Uf_c * self.k_i - w_em * self.k_a * self.k_i) / self.R
-            b3 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em3, x["T_brake_control"])
-            U_b = E_oc - self.R_pack * x["I_batt"]
+            a = wheel_torque_a(dl, u_gb, m)
+            T_ice = engine_torque(dl, x["ice_controller"], x["w_ice"])
+            T_em3 = em_torque(Uf_c, w_em, c.k_i, c.k_a, c.inv_R_em)
+            b3 = wheel_torque_b(dl, u_gb, m, w_gb, x["w_ice"], T_ice, T_em3, x["T_brake_control"])
+            U_b = battery_voltage(E_oc, c.R_pack, x["I_batt"])
             Uf = abs(Uf_s) if ok4 else 1.0      # 1 V instead of |U_filt| below 1 V
-            T_em4 = self.k_i * x["I_batt"] * U_b / Uf
-            b4 = self.dl.b(gear, m, w_gb, x["w_ice"], T_ice, T_em4, x["T_brake_control"])
+            T_em4 = c.k_i * em_current_of_battery(x["I_batt"], U_b, Uf)
+            b4 = wheel_torque_b(dl, u_gb, m, w_gb, x["w_ice"], T_ice, T_em4, x["T_brake_control"])
             if start:
-                s["x3"], s["x4"] = self.rf.init(a, s["w_lp"], b3), self.rf.init(a, s["w_lp"], b4)
-            r3 = self.rf.step(s["x3"], a, b3, s["w_in"])
-            r4 = self.rf.step(s["x4"], a, b4, s["w_in"])
-            s["dyn"] = (start, u_gb, m, T_em3, U_b, Uf)      # for bounds
-        return [r1, r2, r3, r4, r5], [True, in_gear, update, update and ok4, in_gear]
+                self.filter_start(s.x3, a, s.w.w_lp, b3)
+                self.filter_start(s.x4, a, s.w.w_lp, b4)
+            r[2] = self.filter_step(s.x3, a, b3, s.w.w_in)
+            r[3] = self.filter_step(s.x4, a, b4, s.w.w_in)
+        valid[0], valid[1], valid[2], valid[3], valid[4] = True, in_gear, update, update and ok4, in_gear
+        if self.robust:
+            self.bounds(s, res.bound, x, w_em, I_b2, E_oc, model_ok, start, u_gb, m, T_em3, U_b, Uf)
+        for j, (_k, _test, fault, _bit, size) in enumerate(self.exoneration):
+            res.effect[j] = self.fault_effect(fault, size, x)
 
-    def fault_effect(self, test, fault, size, s, x):
+    def fault_effect(self, fault, size, x):
         """T5 = U_filt - R_em I_em - k_a w_em: an offset of ``size`` V on U_em_sens moves
         U_filt by it (taken whole at once: the 0.1 s filter's lag is left to kappa); R_em
         times ``size`` gives U_filt - k_a w_em = size R_em I_em, so T5 moves by
@@ -93,27 +118,26 @@ class System2(DiagnosisSystem):
         if fault == "f_U_em_sens":
             return size
         if fault == "f_em_R":
-            return (size - 1.0) * self.R * x["I_em"]
-        raise ValueError(f"no fault effect of {fault} on {test}")
+            return (size - 1.0) * self.c.R_em * x["I_em"]
+        raise ValueError(f"no fault effect of {fault} on T5")
 
-    def bounds(self, s, x):
+    def bounds(self, s, b, x, w_em, I_b2, E_oc, dyn, start, u_gb, m, T_em3, U_b, Uf) -> None:
         """T2 as System 1's T3 (truck_model.battery_current_bound); T5, linear in R_em and
         k_a: |I_em| R d_R + |w_em| k_a d_ka, exact. T3 and T4, the wheel-torque balance:
         the road and the truck's mass and rolling resistance (DiagnosisSystem.road_bound),
         and T_em off the model's, (2.3) by truck_model.em_torque_bound for T3 and the power
         balance by power_balance_bound / |U_filt| for T4, times u_gb / eta through the
         residual's filter (filtered_bound): b carries u_gb eta T_em, eta or 1/eta."""
-        w_em, I_b2, E_oc = s["model"]
-        b2 = battery_current_bound(x["I_em"], w_em, I_b2, E_oc, self.R, self.k_a, self.R_pack,
-                                   self.d_R, self.d_ka, self.d_Ri, self.U_min)
-        b5 = abs(x["I_em"]) * self.R * self.d_R + abs(w_em) * self.k_a * self.d_ka
-        b3 = b4 = 0.0
-        if s["dyn"] is not None:
-            start, u_gb, m, T_em3, U_b, Uf = s["dyn"]
-            road = self.road_bound(s, start, m)
-            to_b = u_gb / self.dl.eta
-            e3 = em_torque_bound(T_em3, w_em, self.k_i, self.k_a, self.R, self.d_R, self.d_ki, self.d_ka)
-            e4 = power_balance_bound(x["I_batt"], U_b, self.k_i, self.R_pack, self.d_ki, self.d_Ri) / Uf
-            b3 = road + self.filtered_bound(s, "B3", start, to_b * e3)
-            b4 = road + self.filtered_bound(s, "B4", start, to_b * e4)
-        return [0.0, b2, b3, b4, b5]
+        c = self.c
+        b[0] = 0.0
+        b[1] = battery_current_bound(x["I_em"], w_em, I_b2, E_oc, c.R_em, c.k_a, c.R_pack,
+                                     c.d_R, c.d_ka, c.d_Ri, c.U_min)
+        b[4] = abs(x["I_em"]) * c.R_em * c.d_R + abs(w_em) * c.k_a * c.d_ka
+        b[2] = b[3] = 0.0
+        if dyn:
+            road = self.road_bound(s.x_mass, s.w, start, m)
+            to_b = u_gb * c.driveline.inv_eta
+            e3 = em_torque_bound(T_em3, w_em, c.k_i, c.k_a, c.R_em, c.d_R, c.d_ki, c.d_ka)
+            e4 = power_balance_bound(x["I_batt"], U_b, c.k_i, c.R_pack, c.d_ki, c.d_Ri) / Uf
+            b[2] = road + self.filtered_bound(s.B3, start, to_b * e3)
+            b[3] = road + self.filtered_bound(s.B4, start, to_b * e4)

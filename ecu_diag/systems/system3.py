@@ -28,17 +28,62 @@ T2-T7 are valid with a gear selected and the clutch engaged from 3 s after
 engagement; the dynamic T3-T7 are re-initialised by (4.7) and their CUSUM waits 10 s
 more; their speed and b enter through the input filter of ecu_diag.driveline.
 SoC is the bus's SoC_est (the previous-sample I_batt of the spec is not needed).
-State: one filter [V], residual states [x, b_f] (T4: four) [N m], counters, speed
-filters [rad/s], fuel [kg], the SoC_est low-pass of T7's derivative [-], whether (4.8)
-was posed the tick before.
+State (System3State): one filter [V], residual states (T4: four) [N m], counters,
+speed filters [rad/s], fuel [kg], the SoC_est low-pass of T7's derivative [-], whether
+(4.8) was posed the tick before.
 """
 
 from __future__ import annotations
 
-import math
+from dataclasses import dataclass, field
 
+from ecu_diag.equations import (battery_current_of_em, battery_current_of_voltage, battery_voltage,
+                                em_current, em_current_of_battery, em_current_root, em_speed,
+                                engine_torque, filter_gain, fuel_rate, lowpass, root_discriminant,
+                                wheel_torque_a, wheel_torque_b)
 from ecu_diag.systems.base import DiagnosisSystem
-from ecu_diag.truck_model import em_torque_bound, filter_gain, interp, power_balance_bound
+from ecu_diag.systems.state import DiagState, Filter, Lowpass, Speed
+from ecu_diag.truck_model import em_torque_bound, interp, power_balance_bound
+
+# (4.8)'s four roots: (outer sign, inner sign)
+ROOTS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def _filters(n: int):
+    return field(default_factory=lambda: [Filter() for _ in range(n)])
+
+
+@dataclass(slots=True)
+class System3State:
+    """system3_state_t: what every system keeps; the (3.5) filter of U_em_control [V],
+    within +-600 V; the (4.3)-(4.6) states of T3, T4's four roots, T5, T6 and T7 [N m];
+    the speed filters of w_gb and of T6's and T7's EM speeds [rad/s], and of T6's I_em
+    [A] (robust); the SoC_est low-pass of T7's derivative [-], within [0, 1], once
+    has_soc; the engaged-tick counter; whether (4.8) was posed the tick before; the fuel
+    used [kg]; and, robust, the mass term's, the bounds' and T6's speed-error filter
+    states."""
+    diag: DiagState
+    Uf: Lowpass = field(default_factory=Lowpass)
+    x3: Filter = field(default_factory=Filter)
+    x4: list[Filter] = _filters(4)
+    x5: Filter = field(default_factory=Filter)
+    x6: Filter = field(default_factory=Filter)
+    x7: Filter = field(default_factory=Filter)
+    w: Speed = field(default_factory=Speed)
+    we6: Speed = field(default_factory=Speed)
+    we7: Speed = field(default_factory=Speed)
+    i5: Speed = field(default_factory=Speed)
+    has_soc: bool = False
+    soc_lp: float = 0.0
+    engaged: int = 0
+    posed: bool = False
+    fuel: float = 0.0
+    x_mass: Filter = field(default_factory=Filter)
+    B3: Filter = field(default_factory=Filter)
+    B5: Filter = field(default_factory=Filter)
+    B7: Filter = field(default_factory=Filter)
+    x6w: Filter = field(default_factory=Filter)
+    x6i: Filter = field(default_factory=Filter)
 
 
 class System3(DiagnosisSystem):
@@ -57,143 +102,144 @@ class System3(DiagnosisSystem):
         "T7": _common,
     }
 
-    def __init__(self, calibration, signal_message, dt):
-        super().__init__(calibration, signal_message, dt)
+    def __init__(self, calibration, signal_bit, dt):
+        super().__init__(calibration, signal_bit, dt)
+        c = self.c
         self.t7 = "T7" in self.test_names
-        self.C_batt = calibration["model"]["C_batt"] * 3600.0          # [A s]
         sc = calibration["system3"]
-        self.tau_soc = sc["soc_derivative_tau_s"]
-        self.a_soc = filter_gain(dt, self.tau_soc)
-        self.disc_noise = sc["root_disc_sigmas"] * sc["U_batt_sens_sigma"] / (self.R_i * self.R)
+        self.a_soc = filter_gain(dt, sc["soc_derivative_tau_s"])
+        # I_batt = -C_batt dSoC/dt, dSoC/dt = (SoC - SoC_lp) / tau [A]
+        self.C_per_tau = c.C_batt / sc["soc_derivative_tau_s"]
+        self.disc_noise = sc["root_disc_sigmas"] * sc["U_batt_sens_sigma"] / (c.R_i * c.R_em)
         # T6's speed from the EM off the truck's: c1 w + c2 I_em at most (bounds) [-], [rad/(s A)]
-        self.c1 = self.d_ka / (1.0 - self.d_ka)
-        self.c2 = (self.R / self.k_a) * ((1.0 + self.d_R) / (1.0 - self.d_Ri) - 1.0) / (1.0 - self.d_ka)
+        self.c1 = c.d_ka / (1.0 - c.d_ka)
+        self.c2 = (c.R_em / c.k_a) * ((1.0 + c.d_R) / (1.0 - c.d_Ri) - 1.0) / (1.0 - c.d_ka)
 
-    def init_residual_state(self) -> dict:
-        return {"Uf": None, "x3": [0.0, 0.0], "x4": [[0.0, 0.0] for _ in range(4)],
-                "x5": [0.0, 0.0], "x6": [0.0, 0.0], "x7": [0.0, 0.0],
-                "we6_in": 0.0, "we6_lp": None, "we7_in": 0.0, "we7_lp": None,
-                "soc_lp": None, "engaged": 0, "posed": False,
-                "w_lp": None, "w_in": None, "fuel": 0.0, "model": None, "dyn": None,
-                "x_mass": [0.0, 0.0], "B3": [0.0, 0.0], "B5": [0.0, 0.0], "B7": [0.0, 0.0],
-                "i5_in": 0.0, "i5_lp": None, "x6w": [0.0, 0.0], "x6i": [0.0, 0.0]}
+    def init_state(self) -> System3State:
+        return System3State(self.new_diag_state())
 
-    def residuals(self, s, x, usable):
-        Uf = self.voltage_filter(s, "Uf", x["U_em_control"])
-        if s["soc_lp"] is None:
-            s["soc_lp"] = x["SoC_est"]
-        s["soc_lp"] += self.a_soc * (x["SoC_est"] - s["soc_lp"])
-        self.speed_filters(s, x["w_gb"])
-        gear = self.sampled_gear(s, x)
-        in_gear = 1 <= gear <= len(self.ratios)
-        u_gb = self.ratios[gear - 1] if in_gear else 0.0
+    def residuals(self, s, x, usable, res):
+        c, dl = self.c, self.c.driveline
+        Uf = self.voltage_filter(s.Uf, x["U_em_control"])
+        if not s.has_soc:
+            s.soc_lp, s.has_soc = x["SoC_est"], True
+        s.soc_lp = lowpass(s.soc_lp, x["SoC_est"], self.a_soc)
+        self.speed_filters(s.w, x["w_gb"])
+        gear = self.sampled_gear(s.diag, x)
+        in_gear = 1 <= gear <= c.n_gears
+        u_gb = c.ratio(gear)
         w_gb = x["w_gb"]
-        w_em = self.u_em * u_gb * w_gb
-        U_oc = interp(x["SoC_est"], self.soc_tab, self.uoc_tab)
+        w_em = c.u_em * u_gb * w_gb
+        U_oc = interp(x["SoC_est"], c.soc_table, c.U_oc_table)
+        E_oc = c.n_cells * U_oc
         Ua, Ub = x["U_batt_a"], x["U_batt_b"]
-        k_i, k_a, R = self.k_i, self.k_a, self.R
-        engaged = in_gear and x["clutch"] >= 0.5 and self.dynamic_usable(usable)
-        s["engaged"], model_ok, start, update = self.validity.step(s["engaged"], engaged)
+        k_i = c.k_i
+        engaged = in_gear and x["clutch"] >= 0.5 and self.dynamic_needs & ~usable == 0
+        s.engaged, model_ok, start, update = self.validity.step(s.engaged, engaged)
         # T4: (4.8) is posed when no discriminant h^2 +- P is within its noise of zero;
         # while it is not, T4 is not valid and its filters restart by (4.7) when it is
-        P = ((U_oc - Ua / self.n) / self.R_i) * Ua / R
-        h = w_em * k_a / (2.0 * R)
+        P = battery_current_of_voltage(E_oc, Ua, c.inv_R_pack) * Ua * c.inv_R_em
+        h = 0.5 * w_em * c.k_a * c.inv_R_em
         # the discriminant's noise: sigma_U |dP/dU_batt|, P = (U_oc - U/n) U / (R_i R_em)
-        disc_min = self.disc_noise * abs(U_oc - 2.0 * Ua / self.n)
-        ok4 = model_ok and abs(h * h + P) >= disc_min and abs(h * h - P) >= disc_min
-        start4, s["posed"] = ok4 and not s["posed"], ok4
+        disc_min = self.disc_noise * abs(U_oc - 2.0 * Ua * c.inv_n_cells)
+        ok4 = (model_ok and abs(root_discriminant(h, P, 1)) >= disc_min
+               and abs(root_discriminant(h, P, -1)) >= disc_min)
+        start4, s.posed = ok4 and not s.posed, ok4
         uf_ok = abs(Uf) >= self.U_filt_min
 
         # the EM shaft speeds of T6 and T7 from the EM's voltage equation, filtered every
         # tick like w_gb, so that (4.7) starts from a filtered speed and r = 0
         Uf_div = abs(Uf) if uf_ok else 1.0
-        I_b = (self.n * U_oc - Ub) / (self.n * self.R_i)            # from U_batt_sens_b
-        I_em5 = I_b * Ub / Uf_div
-        we6 = (Uf - I_em5 * R) / k_a
-        self.speed_filters(s, we6, "we6_in", "we6_lp")
+        I_b = battery_current_of_voltage(E_oc, Ub, c.inv_R_pack)      # from U_batt_sens_b
+        I_em5 = em_current_of_battery(I_b, Ub, Uf_div)
+        we6 = em_speed(Uf, I_em5, c.R_em, c.inv_k_a)
+        self.speed_filters(s.we6, we6)
         if self.robust:                 # I_em of T6, filtered as its speed: for bounds
-            self.speed_filters(s, I_em5, "i5_in", "i5_lp")
+            self.speed_filters(s.i5, I_em5)
+        I_b7 = U_b7 = I_em7 = we7 = 0.0
         if self.t7:
             # dSoC/dt = (SoC - SoC_lp) / tau: the derivative of 1/(tau p + 1), no difference
-            I_b7 = -self.C_batt * (x["SoC_est"] - s["soc_lp"]) / self.tau_soc
-            U_b7 = max(self.U_min, self.n * U_oc - self.R_pack * I_b7)
-            I_em7 = I_b7 * U_b7 / Uf_div
-            we7 = (Uf - I_em7 * R) / k_a
-            self.speed_filters(s, we7, "we7_in", "we7_lp")
+            I_b7 = -self.C_per_tau * (x["SoC_est"] - s.soc_lp)
+            U_b7 = max(c.U_min, battery_voltage(E_oc, c.R_pack, I_b7))
+            I_em7 = em_current_of_battery(I_b7, U_b7, Uf_div)
+            we7 = em_speed(Uf, I_em7, c.R_em, c.inv_k_a)
+            self.speed_filters(s.we7, we7)
 
-        r1 = Ua - Ub
-        I_em2 = (Uf - w_em * k_a) / R
-        r2, I_b2 = self._t2(U_oc, I_em2, Uf, Ub)
-        s["model"] = (w_em, Uf, I_em2, I_b2, U_oc)   # for bounds and fault_effect
-        r3 = r4 = r5 = r6 = r7 = 0.0
-        s["dyn"] = None
+        r, valid = res.r, res.valid
+        r[0] = Ua - Ub
+        I_em2 = em_current(Uf, w_em, c.k_a, c.inv_R_em)
+        I_b2 = battery_current_of_em(I_em2, Uf, Ub, c.U_min, c.I_max)
+        r[1] = battery_voltage(E_oc, c.R_pack, I_b2) - Ub
+        r[2] = r[3] = r[4] = r[5] = r[6] = 0.0
+        T_em3 = m = a = to_gb = 0.0
         if model_ok:
-            s["fuel"] += self.dl.fuel_rate(x["ice_controller"], u_gb * w_gb) * self.dt
-            m = self.dl.m0 - s["fuel"]
-            a = self.dl.a(gear, m)
-            to_gb = 1.0 / (self.u_em * u_gb)
+            s.fuel += fuel_rate(dl, x["ice_controller"], u_gb * w_gb) * c.dt
+            m = dl.m0 - s.fuel
+            a = wheel_torque_a(dl, u_gb, m)
+            to_gb = c.to_gb[gear]
             w6 = we6 * to_gb                                        # w_gb from the EM
             w_ice = u_gb * w_gb
-            T_ice = self.dl.T_ice(x["ice_controller"], w_ice)
+            T_ice = engine_torque(dl, x["ice_controller"], w_ice)
             brake = x["T_brake_control"]
-
-            def b(T_em, wg=w_gb, wi=w_ice, Ti=T_ice):
-                return self.dl.b(gear, m, wg, wi, Ti, T_em, brake)
-            w_in, w_lp = s["w_in"], s["w_lp"]
-            T_em3 = k_i * (Uf - w_em * k_a) / R                        # (2.3)
-            b3 = b(T_em3)
-            b5 = b(k_i * I_em5)
-            T_ice6 = self.dl.T_ice(x["ice_controller"], u_gb * w6)
-            b6 = b(k_i * I_em5, w6, u_gb * w6, T_ice6)
+            T_em3 = k_i * I_em2                                     # (2.3)
+            b3 = wheel_torque_b(dl, u_gb, m, w_gb, w_ice, T_ice, T_em3, brake)
+            b5 = wheel_torque_b(dl, u_gb, m, w_gb, w_ice, T_ice, k_i * I_em5, brake)
+            T_ice6 = engine_torque(dl, x["ice_controller"], u_gb * w6)
+            b6 = wheel_torque_b(dl, u_gb, m, w6, u_gb * w6, T_ice6, k_i * I_em5, brake)
             if start:
-                s["x3"], s["x5"] = self.rf.init(a, w_lp, b3), self.rf.init(a, w_lp, b5)
-                s["x6"] = self.rf.init(a, s["we6_lp"] * to_gb, b6)  # the model's speed
-            r3 = self.rf.step(s["x3"], a, b3, w_in)
+                self.filter_start(s.x3, a, s.w.w_lp, b3)
+                self.filter_start(s.x5, a, s.w.w_lp, b5)
+                self.filter_start(s.x6, a, s.we6.w_lp * to_gb, b6)     # the model's speed
+            r[2] = self.filter_step(s.x3, a, b3, s.w.w_in)
             if ok4:
                 # T4: the four roots of (4.8), each filtered, the smallest real one chosen;
                 # while (4.8) stays posed no discriminant changes sign, so the real roots
                 # are the ones of the start
-                best = None
-                for j, (s1, s2) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
-                    disc = h * h + s2 * P
+                best, have = 0.0, False
+                for j, (outer, inner) in enumerate(ROOTS):
+                    disc = root_discriminant(h, P, inner)
                     if disc > 0.0:                  # a complex root is not valid
-                        bj = b(k_i * (-h + s1 * math.sqrt(disc)))
+                        bj = wheel_torque_b(dl, u_gb, m, w_gb, w_ice, T_ice,
+                                            k_i * em_current_root(h, disc, outer), brake)
                         if start4:
-                            s["x4"][j] = self.rf.init(a, w_lp, bj)
-                        rj = self.rf.step(s["x4"][j], a, bj, w_in)
-                        if best is None or abs(rj) < abs(best):
-                            best = rj
-                r4 = best
-            r5 = self.rf.step(s["x5"], a, b5, w_in)
-            r6 = self.rf.step(s["x6"], a, b6, s["we6_in"] * to_gb)
+                            self.filter_start(s.x4[j], a, s.w.w_lp, bj)
+                        rj = self.filter_step(s.x4[j], a, bj, s.w.w_in)
+                        if not have or abs(rj) < abs(best):
+                            best, have = rj, True
+                r[3] = best             # no real root (h = P = 0 on the noise's edge): 0
+            r[4] = self.filter_step(s.x5, a, b5, s.w.w_in)
+            r[5] = self.filter_step(s.x6, a, b6, s.we6.w_in * to_gb)
             if self.t7:
                 w7 = we7 * to_gb
-                b7 = b(k_i * I_em7, w7, u_gb * w7, self.dl.T_ice(x["ice_controller"], u_gb * w7))
+                b7 = wheel_torque_b(dl, u_gb, m, w7, u_gb * w7,
+                                    engine_torque(dl, x["ice_controller"], u_gb * w7),
+                                    k_i * I_em7, brake)
                 if start:
-                    s["x7"] = self.rf.init(a, s["we7_lp"] * to_gb, b7)
-                r7 = self.rf.step(s["x7"], a, b7, s["we7_in"] * to_gb)
-            # for bounds: the T_em of T3, T5 and T7, T7's battery current and voltage
-            s["dyn"] = (start, u_gb, m, T_em3, k_i * I_em5,
-                        (I_b7, U_b7) if self.t7 else (0.0, 0.0), Uf_div, a, to_gb)
-        return ([r1, r2, r3, r4, r5, r6, r7],
-                [True, model_ok, update, update and ok4, update and uf_ok, update and uf_ok,
-                 update and uf_ok and self.t7])
+                    self.filter_start(s.x7, a, s.we7.w_lp * to_gb, b7)
+                r[6] = self.filter_step(s.x7, a, b7, s.we7.w_in * to_gb)
+        valid[0], valid[1], valid[2], valid[3] = True, model_ok, update, update and ok4
+        valid[4] = valid[5] = update and uf_ok
+        valid[6] = update and uf_ok and self.t7
+        if self.robust:
+            self.bounds(s, res.bound, x, w_em, Uf, I_em2, I_b2, model_ok, start, u_gb, m, T_em3,
+                        k_i * I_em5, I_b7, U_b7, Uf_div, a, to_gb)
+        for j, (_k, _test, _fault, _bit, size) in enumerate(self.exoneration):
+            res.effect[j] = self.fault_effect(size, x, E_oc, I_em2, Uf)
 
-    def _t2(self, U_oc: float, I_em: float, Uf: float, Ub: float) -> tuple[float, float]:
-        """T2's residual [V] and its battery current [A]: U_batt = n U_oc - n R_i I_batt,
-        I_batt = I_em |U_filt| / U_batt_sens_b, within (3.5)'s |I_batt| <= 300 A."""
-        I_b = I_em * abs(Uf) / max(self.U_min, Ub)
-        I_b = max(-self.I_max, min(self.I_max, I_b))
-        return self.n * U_oc - self.n * self.R_i * I_b - Ub, I_b
+    def _t2(self, E_oc: float, I_em: float, Uf: float, Ub: float) -> float:
+        """T2's residual [V]: U_batt = n U_oc - n R_i I_batt, I_batt = I_em |U_filt| /
+        U_batt_sens_b, within (3.5)'s |I_batt| <= 300 A."""
+        c = self.c
+        return battery_voltage(E_oc, c.R_pack, battery_current_of_em(I_em, Uf, Ub, c.U_min, c.I_max)) - Ub
 
-    def fault_effect(self, test, fault, size, s, x):
+    def fault_effect(self, size, x, E_oc, I_em2, Uf):
         """T2 with ``size`` V more on U_batt_sens_b, less T2 as it is: the offset enters
-        both as the voltage compared and in I_batt's division."""
-        w_em, Uf, I_em2, I_b2, U_oc = s["model"]
+        both as the voltage compared and in I_batt's division (f_U_batt_sens_b's)."""
         Ub = x["U_batt_b"]
-        return self._t2(U_oc, I_em2, Uf, Ub + size)[0] - self._t2(U_oc, I_em2, Uf, Ub)[0]
+        return self._t2(E_oc, I_em2, Uf, Ub + size) - self._t2(E_oc, I_em2, Uf, Ub)
 
-    def bounds(self, s, x):
+    def bounds(self, s, b, x, w_em, Uf, I_em2, I_b2, dyn, start, u_gb, m, T_em3, T_em5, I_b7,
+               U_b7, Uf_div, a, to_gb) -> None:
         """T2, U = n U_oc - n R_i I with I = I_em |U_f| / U_b and I_em = (U_f - k_a w)/R:
         with R_em, k_a, R_i within (1 +- d) of the model's, I_em moves by at most
         (|I_em| d_R + k_a |w| d_ka / R)/(1 - d_R), exact, and T2 by n R_i ((1 + d_Ri) |U_f|
@@ -209,25 +255,26 @@ class System3(DiagnosisSystem):
         a w' turns into c1 filt(a w') + c2 filt(a I_em5'), both from filter states of their
         own (x6w, x6i) like the residual's. T4's roots of (4.8) have no torque bound of their own:
         their rest is calibrated on the design set (docs/robustness.md)."""
-        w_em, Uf, I_em2, I_b2, _ = s["model"]
-        dI_em = (abs(I_em2) * self.d_R + self.k_a * abs(w_em) * self.d_ka / self.R) / (1.0 - self.d_R)
-        dI_b = dI_em * abs(Uf) / max(self.U_min, x["U_batt_b"])
-        b2 = self.R_pack * ((1.0 + self.d_Ri) * dI_b + self.d_Ri * abs(I_b2))
-        if s["dyn"] is None:
-            return [0.0, b2, 0.0, 0.0, 0.0, 0.0, 0.0]
-        start, u_gb, m, T_em3, T_em5, (I_b7, U_b7), Uf_div, a, to_gb = s["dyn"]
-        road = self.road_bound(s, start, m)
-        to_b = u_gb / self.dl.eta
-        e3 = em_torque_bound(T_em3, w_em, self.k_i, self.k_a, self.R, self.d_R, self.d_ki, self.d_ka)
-        e5 = abs(T_em5) * (self.d_ki + (1.0 + self.d_ki) * self.d_Ri / (1.0 - self.d_Ri))
-        e7 = power_balance_bound(I_b7, U_b7, self.k_i, self.R_pack, self.d_ki, self.d_Ri) / Uf_div
-        b3 = road + self.filtered_bound(s, "B3", start, to_b * e3)
-        b5 = road + self.filtered_bound(s, "B5", start, to_b * e5)
+        c = self.c
+        dI_em = (abs(I_em2) * c.d_R + c.k_a * abs(w_em) * c.d_ka / c.R_em) / (1.0 - c.d_R)
+        dI_b = dI_em * abs(Uf) / max(c.U_min, x["U_batt_b"])
+        for i in range(len(b)):
+            b[i] = 0.0
+        b[1] = c.R_pack * ((1.0 + c.d_Ri) * dI_b + c.d_Ri * abs(I_b2))
+        if not dyn:
+            return
+        road = self.road_bound(s.x_mass, s.w, start, m)
+        to_b = u_gb * c.driveline.inv_eta
+        e3 = em_torque_bound(T_em3, w_em, c.k_i, c.k_a, c.R_em, c.d_R, c.d_ki, c.d_ka)
+        e5 = abs(T_em5) * (c.d_ki + (1.0 + c.d_ki) * c.d_Ri / (1.0 - c.d_Ri))
+        e7 = power_balance_bound(I_b7, U_b7, c.k_i, c.R_pack, c.d_ki, c.d_Ri) / Uf_div
+        b[2] = road + self.filtered_bound(s.B3, start, to_b * e3)
+        b[4] = road + self.filtered_bound(s.B5, start, to_b * e5)
         if start:
-            s["x6w"] = self.rf.init(a, s["we6_lp"] * to_gb, 0.0)
-            s["x6i"] = self.rf.init(a, s["i5_lp"] * to_gb, 0.0)
-        aw = self.rf.step(s["x6w"], a, 0.0, s["we6_in"] * to_gb)      # filt(a w')
-        ai = self.rf.step(s["x6i"], a, 0.0, s["i5_in"] * to_gb)       # filt(a I_em5')
-        b6 = b5 + self.c1 * abs(aw) + self.c2 * abs(ai)
-        b7 = road + self.filtered_bound(s, "B7", start, to_b * e7) if self.t7 else 0.0
-        return [0.0, b2, b3, road, b5, b6, b7]
+            self.filter_start(s.x6w, a, s.we6.w_lp * to_gb, 0.0)
+            self.filter_start(s.x6i, a, s.i5.w_lp * to_gb, 0.0)
+        aw = self.filter_step(s.x6w, a, 0.0, s.we6.w_in * to_gb)      # filt(a w')
+        ai = self.filter_step(s.x6i, a, 0.0, s.i5.w_in * to_gb)       # filt(a I_em5')
+        b[3] = road
+        b[5] = b[4] + self.c1 * abs(aw) + self.c2 * abs(ai)
+        b[6] = road + self.filtered_bound(s.B7, start, to_b * e7) if self.t7 else 0.0

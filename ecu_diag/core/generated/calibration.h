@@ -195,6 +195,10 @@ typedef struct {
     real_t U_batt_sens_sigma;
     real_t root_disc_sigmas;
     real_t a_soc;    /* filter_gain(tick_period, soc_derivative_tau_s) */
+    real_t C_per_tau;    /* C_batt / soc_derivative_tau_s [A] */
+    real_t disc_noise;    /* root_disc_sigmas U_batt_sens_sigma / (R_i R_em) [A/V] */
+    real_t c1;    /* T6's speed error per speed at most [-] */
+    real_t c2;    /* T6's speed error per current at most [rad/(s A)] */
 } core_system3_t;
 
 /* ecu_diag.driveline.Driveline's constants, from the Python's own object */
@@ -205,48 +209,42 @@ typedef struct {
     real_t u_f;
     real_t r_w;
     real_t m0;
-    real_t J_side;
-    real_t drag;    /* Driveline._drag */
-    real_t roll;    /* Driveline._roll */
+    real_t J_side_em;
+    real_t c_mass;
+    real_t drag;
+    real_t roll;
     real_t k_roll;
-    real_t w_bf;
     real_t C_r;
     real_t g;
-    real_t c_mass;
     real_t eta;
+    real_t inv_eta;
     real_t T_loss0;
     real_t c_loss;
-    real_t w_lf;
-    real_t V_d;
-    real_t eta_term;
-    real_t fa;    /* Driveline._fa */
-    real_t fb;    /* Driveline._fb */
+    real_t inv_u_f;
+    real_t inv_u_em;
+    real_t u_em_u_f;
+    real_t inv_u_em_u_f;
+    real_t inv_w_bf;
+    real_t inv_w_lf;
+    real_t k_fuel;
+    real_t k_friction;
+    real_t fa;
+    real_t fb;
     real_t p_me0g;
-    real_t H;
     real_t w_stop;
-    real_t r_w_sq;    /* r_w ** 2 */
-    real_t u_f_sq;    /* u_f ** 2 */
-    real_t u_em_u_f;    /* u_em * u_f */
-    real_t inv_eta;    /* 1 / eta */
-    real_t four_pi;    /* 4 pi */
-    real_t four_pi_H;    /* 4 pi H */
+    real_t inv_w_stop;
+    real_t inv_four_pi_H;
 } core_driveline_t;
 
 /* computed once here, so the step does not */
 typedef struct {
-    real_t inv_tick_period;
-    real_t inv_R_em;
-    real_t inv_k_i;
-    real_t inv_k_a;
-    real_t inv_u_em;
-    real_t inv_n_cells;
-    real_t inv_R_i;
-    real_t R_pack;    /* n_cells R_i [ohm] */
-    real_t inv_R_pack;
-    real_t inv_U_batt_min;
-    real_t inv_u_final;
-    real_t inv_r_w;
     real_t aU;    /* filter_gain(tick_period, tau_U): U_filt of (3.5) */
+    real_t R_pack;    /* n_cells R_i [ohm] */
+    real_t inv_R_em;
+    real_t inv_k_a;
+    real_t inv_R_pack;
+    real_t inv_n_cells;
+    real_t to_gb[CORE_GEAR_TABLE_LEN];    /* 1 / (u_em u_gb) of gears 0..n_gears, 0 for no gear */
     core_driveline_t driveline;
 } core_derived_t;
 

@@ -1,6 +1,7 @@
 /* What the dynamic tests (the wheel-torque balances of Systems 2 and 3) share, as the
  * helpers of ecu_diag/systems/base.py: speed_filters, road_bound, filtered_bound and
- * dynamic_needs. Each does the Python's floating-point operations in its order. */
+ * dynamic_needs, and ecu_diag/driveline.py's Validity. Each does the Python's
+ * floating-point operations in its order. */
 #ifndef DYNAMIC_H
 #define DYNAMIC_H
 
@@ -30,7 +31,7 @@ void dyn_speed_filters(const core_dynamic_t *dy, dyn_speed_t *f, real_t w);
  * first..last (the system's dynamic tests) read, as a usable-message bitmask. */
 uint32_t dyn_needs(const core_system_t *sys, int32_t first, int32_t last);
 
-/* DiagnosisSystem.road_bound [N m]: the road's and the truck's bound (driveline_road_bound)
+/* DiagnosisSystem.road_bound [N m]: the road's and the truck's bound (truck_model_road_bound)
  * at mass m [kg] and the mass term d_m m |a w'| through the residual filter rf over the
  * state x_mass (a = c_mass, b = 0), started by (4.7) on w's low-pass when start. */
 real_t dyn_road_bound(const core_calibration_t *cal, const core_residual_filter_t *rf,
@@ -40,5 +41,17 @@ real_t dyn_road_bound(const core_calibration_t *cal, const core_residual_filter_
  * (a = 0), started on bound when start. */
 real_t dyn_filtered_bound(const core_residual_filter_t *rf, real_t x[2], bool start,
                           real_t bound);
+
+/* Validity.step (spec 4.5.2-4.5.3): the engaged-tick counter (range 0..delay + holdoff +
+ * 1), whether the model is valid, whether it just became valid, whether the CUSUM may
+ * update. */
+typedef struct {
+    int32_t engaged;
+    bool valid;
+    bool start;
+    bool update;
+} dyn_validity_t;
+
+dyn_validity_t dyn_validity_step(const core_validity_t *v, int32_t ticks_engaged, bool engaged);
 
 #endif

@@ -2,7 +2,7 @@
  * voltage_filter and sampled_gear, operation for operation. */
 #include "diagnosis.h"
 
-#include "cusum.h"
+#include "equations.h"
 #include "isolation.h"
 
 static uint32_t bit(int32_t k)
@@ -53,7 +53,7 @@ void diag_init(diag_state_t *s)
 real_t diag_voltage_filter(diag_filter_t *f, real_t aU, real_t u)
 {
     const real_t y = f->initialised ? f->y : u;
-    f->y = y + aU * (u - y);
+    f->y = eq_lowpass(y, u, aU);
     f->initialised = true;
     return y;
 }
@@ -136,10 +136,10 @@ void diag_step(const core_system_t *sys, diag_state_t *s, const diag_residuals_t
         if (ok) {
             if (s->valid[k]) {
                 /* the same low-pass for the bound: |LP(e)| <= LP(|e|) <= LP(bound) */
-                rk = s->r[k] + t->r_gain * (rk - s->r[k]);
-                bk = s->bound[k] + t->r_gain * (bk - s->bound[k]);
+                rk = eq_lowpass(s->r[k], rk, t->r_gain);
+                bk = eq_lowpass(s->bound[k], bk, t->r_gain);
             }
-            s->T[k] = cusum_step(s->T[k], rk, nu + bk);           /* adaptive threshold */
+            s->T[k] = eq_cusum_step(s->T[k], rk, nu + bk);           /* adaptive threshold */
         }
         if (s->T[k] > J) {
             alarmed |= bit(k);

@@ -1,7 +1,8 @@
 /* The dynamic tests' helpers: ecu_diag/systems/base.py, operation for operation. */
 #include "dynamic.h"
 
-#include "driveline.h"
+#include "equations.h"
+#include "truck_model.h"
 
 void dyn_speed_init(dyn_speed_t *f)
 {
@@ -23,8 +24,8 @@ void dyn_speed_filters(const core_dynamic_t *dy, dyn_speed_t *f, real_t w)
         f->w_lp = w;
         f->w_in = w;
     }
-    f->w_in += dy->a_in * (w - f->w_in);
-    f->w_lp += dy->a_lp * (w - f->w_lp);
+    f->w_in = eq_lowpass(f->w_in, w, dy->a_in);
+    f->w_lp = eq_lowpass(f->w_lp, w, dy->a_lp);
 }
 
 uint32_t dyn_needs(const core_system_t *sys, int32_t first, int32_t last)
@@ -45,18 +46,30 @@ real_t dyn_road_bound(const core_calibration_t *cal, const core_residual_filter_
     const core_driveline_t *dl = &cal->derived.driveline;
     const core_model_bounds_t *d = &cal->model.bounds;
     if (start) {
-        driveline_residual_filter_init(rf, x_mass, dl->c_mass, w->w_lp, REAL_C(0.0));
+        eq_residual_filter_init(rf, x_mass, dl->c_mass, w->w_lp, REAL_C(0.0));
     }
-    const real_t a_w = driveline_residual_filter_step(rf, x_mass, dl->c_mass, REAL_C(0.0),
-                                                      w->w_in);
-    return driveline_road_bound(dl, m, d->m, d->C_r, d->grade) + d->m * m * core_fabs(a_w);
+    const real_t a_w = eq_residual_filter_step(rf, x_mass, dl->c_mass, REAL_C(0.0), w->w_in);
+    return truck_model_road_bound(dl, m, d->m, d->C_r, d->grade) + d->m * m * core_fabs(a_w);
 }
 
 real_t dyn_filtered_bound(const core_residual_filter_t *rf, real_t x[2], bool start,
                           real_t bound)
 {
     if (start) {
-        driveline_residual_filter_init(rf, x, REAL_C(0.0), REAL_C(0.0), bound);
+        eq_residual_filter_init(rf, x, REAL_C(0.0), REAL_C(0.0), bound);
     }
-    return driveline_residual_filter_step(rf, x, REAL_C(0.0), bound, REAL_C(0.0));
+    return eq_residual_filter_step(rf, x, REAL_C(0.0), bound, REAL_C(0.0));
+}
+
+dyn_validity_t dyn_validity_step(const core_validity_t *v, int32_t ticks_engaged, bool engaged)
+{
+    /* min(ticks + 1, delay + holdoff + 1) while engaged, written so that ticks + 1 cannot
+     * overflow */
+    const int32_t cap = v->delay + v->holdoff + 1;
+    dyn_validity_t out;
+    out.engaged = engaged ? (ticks_engaged < cap ? ticks_engaged + 1 : cap) : 0;
+    out.valid = engaged && out.engaged > v->delay;
+    out.start = out.valid && !(ticks_engaged > v->delay);
+    out.update = out.valid && out.engaged > v->delay + v->holdoff;
+    return out;
 }

@@ -1,6 +1,7 @@
 /* Diagnosis system 1: ecu_diag/systems/system1.py, operation for operation. */
 #include "system1.h"
 
+#include "equations.h"
 #include "truck_model.h"
 
 /* the residuals' order, System1.reads' */
@@ -72,14 +73,14 @@ void system1_residuals(const core_calibration_t *cal, system1_state_t *s,
     m.E_oc = (real_t)md->n_cells * truck_model_interp(x[COM_V_SOC_EST], md->soc_table,
                                                       md->U_oc_table, n_table);
     res->r[T1] = x[COM_V_U_EM_CONTROL] - x[COM_V_U_EM];
-    /* (2.3); R_em > 0 (schema) */
-    m.T_em2 = R > REAL_C(0.0) ? (Uf_c * k_i - m.w_em * k_a * k_i) / R : REAL_C(0.0);
+    m.T_em2 = eq_em_torque(Uf_c, m.w_em, k_i, k_a, cal->derived.inv_R_em);       /* (2.3) */
     res->r[T2] = x[COM_V_T_EM] - m.T_em2;
-    const real_t U_f3 = x[COM_V_I_EM] * R + m.w_em * k_a;
-    m.I_b = truck_model_battery_current(x[COM_V_I_EM] * core_fabs(U_f3), m.E_oc, R_pack,
-                                        md->U_batt_min, md->I_batt_max);
+    const real_t U_f3 = eq_em_voltage(x[COM_V_I_EM], m.w_em, R, k_a);
+    m.I_b = eq_battery_current(x[COM_V_I_EM] * core_fabs(U_f3), m.E_oc, R_pack, md->U_batt_min,
+                               md->I_batt_max);
     res->r[T3] = m.I_b - x[COM_V_I_BATT];
-    m.U_b4 = m.E_oc - R_pack * x[COM_V_I_BATT];
+    m.U_b4 = eq_battery_voltage(m.E_oc, R_pack, x[COM_V_I_BATT]);
+    /* the power balance */
     res->r[T4] = x[COM_V_T_EM] * core_fabs(Uf_s) - x[COM_V_I_BATT] * m.U_b4 * k_i;
     res->valid[T1] = true;
     res->valid[T2] = in_gear;

@@ -4,8 +4,8 @@
 
 #include <string.h>
 
-#include "driveline.h"
 #include "dynamic.h"
+#include "equations.h"
 #include "truck_model.h"
 
 /* the residuals' order, System2.reads' */
@@ -61,8 +61,7 @@ static void bounds(const core_calibration_t *cal, system2_state_t *s,
     b[T4] = REAL_C(0.0);
     if (m->dyn) {
         const real_t road = dyn_road_bound(cal, rf, s->x_mass, m->start, m->m, &s->w);
-        /* eta > 0 (schema) */
-        const real_t to_b = dl->eta > REAL_C(0.0) ? m->u_gb / dl->eta : REAL_C(0.0);
+        const real_t to_b = m->u_gb * dl->inv_eta;
         const real_t e3 = truck_model_em_torque_bound(m->T_em3, m->w_em, k_i, k_a, R, d->R_em,
                                                       d->k_i, d->k_a);
         const real_t p4 = truck_model_power_balance_bound(x[COM_V_I_BATT], m->U_b, k_i, R_pack,
@@ -121,20 +120,19 @@ void system2_residuals(const core_calibration_t *cal, system2_state_t *s,
     m.w_em = md->u_em * m.u_gb * w_gb;
     m.E_oc = (real_t)md->n_cells * truck_model_interp(x[COM_V_SOC_EST], md->soc_table,
                                                       md->U_oc_table, n_table);
-    s->fuel += driveline_fuel_rate(dl, x[COM_V_ICE_CONTROLLER], x[COM_V_W_ICE])
-               * cal->com.tick_period;
+    s->fuel += eq_fuel_rate(dl, x[COM_V_ICE_CONTROLLER], x[COM_V_W_ICE]) * cal->com.tick_period;
     m.m = dl->m0 - s->fuel;
 
     res->r[T1] = x[COM_V_U_EM_CONTROL] - x[COM_V_U_EM];
-    const real_t U_f2 = x[COM_V_I_EM] * R + m.w_em * k_a;
-    m.I_b2 = truck_model_battery_current(x[COM_V_I_EM] * core_fabs(U_f2), m.E_oc, R_pack,
-                                         md->U_batt_min, md->I_batt_max);
+    const real_t U_f2 = eq_em_voltage(x[COM_V_I_EM], m.w_em, R, k_a);
+    m.I_b2 = eq_battery_current(x[COM_V_I_EM] * core_fabs(U_f2), m.E_oc, R_pack, md->U_batt_min,
+                                md->I_batt_max);
     res->r[T2] = x[COM_V_I_BATT] - m.I_b2;
     res->r[T5] = Uf_s - U_f2;
 
     const bool engaged = in_gear && x[COM_V_CLUTCH] >= REAL_C(0.5)
                          && (dyn_needs(sys, T3, T4) & ~usable) == 0U;
-    const driveline_validity_t v = driveline_validity_step(&dy->validity, s->engaged, engaged);
+    const dyn_validity_t v = dyn_validity_step(&dy->validity, s->engaged, engaged);
     s->engaged = v.engaged;
     res->r[T3] = REAL_C(0.0);
     res->r[T4] = REAL_C(0.0);
@@ -145,24 +143,22 @@ void system2_residuals(const core_calibration_t *cal, system2_state_t *s,
     m.U_b = REAL_C(0.0);
     m.Uf = REAL_C(1.0);
     if (v.valid) {
-        const real_t a = driveline_a(dl, gear, m.m);
-        const real_t T_ice = driveline_T_ice(dl, x[COM_V_ICE_CONTROLLER], x[COM_V_W_ICE]);
-        /* (2.3); R_em > 0 (schema) */
-        m.T_em3 = R > REAL_C(0.0) ? (Uf_c * k_i - m.w_em * k_a * k_i) / R : REAL_C(0.0);
-        const real_t b3 = driveline_b(dl, gear, m.m, w_gb, x[COM_V_W_ICE], T_ice, m.T_em3,
-                                      x[COM_V_T_BRAKE_CONTROL]);
-        m.U_b = m.E_oc - R_pack * x[COM_V_I_BATT];
+        const real_t a = eq_wheel_torque_a(dl, m.u_gb, m.m);
+        const real_t T_ice = eq_engine_torque(dl, x[COM_V_ICE_CONTROLLER], x[COM_V_W_ICE]);
+        m.T_em3 = eq_em_torque(Uf_c, m.w_em, k_i, k_a, cal->derived.inv_R_em);     /* (2.3) */
+        const real_t b3 = eq_wheel_torque_b(dl, m.u_gb, m.m, w_gb, x[COM_V_W_ICE], T_ice, m.T_em3,
+                                            x[COM_V_T_BRAKE_CONTROL]);
+        m.U_b = eq_battery_voltage(m.E_oc, R_pack, x[COM_V_I_BATT]);
         m.Uf = ok4 ? core_fabs(Uf_s) : REAL_C(1.0);      /* 1 V instead of |U_filt| below */
-        const real_t T_em4 = m.Uf > REAL_C(0.0) ? k_i * x[COM_V_I_BATT] * m.U_b / m.Uf
-                                                : REAL_C(0.0);
-        const real_t b4 = driveline_b(dl, gear, m.m, w_gb, x[COM_V_W_ICE], T_ice, T_em4,
-                                      x[COM_V_T_BRAKE_CONTROL]);
+        const real_t T_em4 = k_i * eq_em_current_of_battery(x[COM_V_I_BATT], m.U_b, m.Uf);
+        const real_t b4 = eq_wheel_torque_b(dl, m.u_gb, m.m, w_gb, x[COM_V_W_ICE], T_ice, T_em4,
+                                            x[COM_V_T_BRAKE_CONTROL]);
         if (v.start) {
-            driveline_residual_filter_init(&dy->rf, s->x3, a, s->w.w_lp, b3);
-            driveline_residual_filter_init(&dy->rf, s->x4, a, s->w.w_lp, b4);
+            eq_residual_filter_init(&dy->rf, s->x3, a, s->w.w_lp, b3);
+            eq_residual_filter_init(&dy->rf, s->x4, a, s->w.w_lp, b4);
         }
-        res->r[T3] = driveline_residual_filter_step(&dy->rf, s->x3, a, b3, s->w.w_in);
-        res->r[T4] = driveline_residual_filter_step(&dy->rf, s->x4, a, b4, s->w.w_in);
+        res->r[T3] = eq_residual_filter_step(&dy->rf, s->x3, a, b3, s->w.w_in);
+        res->r[T4] = eq_residual_filter_step(&dy->rf, s->x4, a, b4, s->w.w_in);
         m.dyn = true;
     }
     res->valid[T1] = true;

@@ -2,8 +2,8 @@
  * systems/base.py), operation for operation. */
 #include "system3.h"
 
-#include "driveline.h"
 #include "dynamic.h"
+#include "equations.h"
 #include "truck_model.h"
 
 /* the residuals' order, System3.reads' */
@@ -18,7 +18,7 @@ typedef struct {
     real_t Uf;
     real_t I_em2;
     real_t I_b2;
-    real_t U_oc;
+    real_t E_oc;
     bool dyn;
     bool start;
     real_t u_gb;
@@ -71,11 +71,6 @@ static real_t max_of(real_t a, real_t b)
     return b > a ? b : a;                  /* Python's max(a, b) */
 }
 
-static real_t min_of(real_t a, real_t b)
-{
-    return b < a ? b : a;                  /* Python's min(a, b) */
-}
-
 /* whether a test of residual i is enabled */
 static bool has_test(const core_system_t *sys, int32_t i)
 {
@@ -87,17 +82,16 @@ static bool has_test(const core_system_t *sys, int32_t i)
     return false;
 }
 
-/* System3._t2: T2's residual [V] and its battery current [A] */
-static real_t t2(const core_model_t *md, real_t U_oc, real_t I_em, real_t Uf, real_t Ub,
+/* System3._t2: T2's residual [V]; its battery current [A] in *I_b_out when not NULL */
+static real_t t2(const core_calibration_t *cal, real_t E_oc, real_t I_em, real_t Uf, real_t Ub,
                  real_t *I_b_out)
 {
-    const real_t n = (real_t)md->n_cells;
-    real_t I_b = divide(I_em * core_fabs(Uf), max_of(md->U_batt_min, Ub));
-    I_b = max_of(-md->I_batt_max, min_of(md->I_batt_max, I_b));
+    const core_model_t *md = &cal->model;
+    const real_t I_b = eq_battery_current_of_em(I_em, Uf, Ub, md->U_batt_min, md->I_batt_max);
     if (I_b_out != NULL) {
         *I_b_out = I_b;
     }
-    return n * U_oc - n * md->R_i * I_b - Ub;
+    return eq_battery_voltage(E_oc, cal->derived.R_pack, I_b) - Ub;
 }
 
 /* System3.bounds */
@@ -121,12 +115,8 @@ static void bounds(const core_calibration_t *cal, system3_state_t *s,
     if (!m->dyn) {
         return;
     }
-    /* T6's speed from the EM off the truck's: c1 w + c2 I_em at most (System3.__init__) */
-    const real_t c1 = divide(d_ka, REAL_C(1.0) - d_ka);
-    const real_t c2 = divide(divide(R, k_a) * (divide(REAL_C(1.0) + d_R, REAL_C(1.0) - d_Ri)
-                                               - REAL_C(1.0)), REAL_C(1.0) - d_ka);
     const real_t road = dyn_road_bound(cal, rf, s->x_mass, m->start, m->m, &s->w);
-    const real_t to_b = divide(m->u_gb, dl->eta);
+    const real_t to_b = m->u_gb * dl->inv_eta;
     const real_t e3 = truck_model_em_torque_bound(m->T_em3, m->w_em, k_i, k_a, R, d_R, d_ki, d_ka);
     const real_t e5 = core_fabs(m->T_em5)
                       * (d_ki + divide((REAL_C(1.0) + d_ki) * d_Ri, REAL_C(1.0) - d_Ri));
@@ -135,16 +125,17 @@ static void bounds(const core_calibration_t *cal, system3_state_t *s,
     b[T3] = road + dyn_filtered_bound(rf, s->B3, m->start, to_b * e3);
     const real_t b5 = road + dyn_filtered_bound(rf, s->B5, m->start, to_b * e5);
     if (m->start) {
-        driveline_residual_filter_init(rf, s->x6w, m->a, s->we6.w_lp * m->to_gb, REAL_C(0.0));
-        driveline_residual_filter_init(rf, s->x6i, m->a, s->i5.w_lp * m->to_gb, REAL_C(0.0));
+        eq_residual_filter_init(rf, s->x6w, m->a, s->we6.w_lp * m->to_gb, REAL_C(0.0));
+        eq_residual_filter_init(rf, s->x6i, m->a, s->i5.w_lp * m->to_gb, REAL_C(0.0));
     }
-    const real_t aw = driveline_residual_filter_step(rf, s->x6w, m->a, REAL_C(0.0),
+    const real_t aw = eq_residual_filter_step(rf, s->x6w, m->a, REAL_C(0.0),
                                                      s->we6.w_in * m->to_gb);
-    const real_t ai = driveline_residual_filter_step(rf, s->x6i, m->a, REAL_C(0.0),
+    const real_t ai = eq_residual_filter_step(rf, s->x6i, m->a, REAL_C(0.0),
                                                      s->i5.w_in * m->to_gb);
     b[T4] = road;
     b[T5] = b5;
-    b[T6] = b5 + c1 * core_fabs(aw) + c2 * core_fabs(ai);
+    /* T6's speed from the EM off the truck's: c1 w + c2 I_em at most */
+    b[T6] = b5 + cal->system3.c1 * core_fabs(aw) + cal->system3.c2 * core_fabs(ai);
     b[T7] = t7 ? road + dyn_filtered_bound(rf, s->B7, m->start, to_b * e7) : REAL_C(0.0);
 }
 
@@ -153,50 +144,48 @@ static real_t fault_effect(const core_calibration_t *cal, const core_exoneration
                            const model_t *m, const real_t x[COM_N_VALUES])
 {
     const real_t Ub = x[COM_V_U_BATT_B];
-    return t2(&cal->model, m->U_oc, m->I_em2, m->Uf, Ub + e->size, NULL)
-           - t2(&cal->model, m->U_oc, m->I_em2, m->Uf, Ub, NULL);
+    return t2(cal, m->E_oc, m->I_em2, m->Uf, Ub + e->size, NULL)
+           - t2(cal, m->E_oc, m->I_em2, m->Uf, Ub, NULL);
 }
 
 /* (4.2)'s b with the tick's gear, mass and brake (System3.residuals' b) */
 typedef struct {
     const core_driveline_t *dl;
-    int32_t gear;
+    real_t u_gb;
     real_t m;
     real_t brake;
 } b_args_t;
 
 static real_t b_of(const b_args_t *p, real_t T_em, real_t wg, real_t wi, real_t Ti)
 {
-    return driveline_b(p->dl, p->gear, p->m, wg, wi, Ti, T_em, p->brake);
+    return eq_wheel_torque_b(p->dl, p->u_gb, p->m, wg, wi, Ti, T_em, p->brake);
 }
 
 void system3_residuals(const core_calibration_t *cal, system3_state_t *s,
                        const real_t values[COM_N_VALUES], uint32_t usable, diag_residuals_t *res)
 {
     const core_model_t *md = &cal->model;
+    const core_derived_t *der = &cal->derived;
     const core_system3_t *s3 = &cal->system3;
     const core_dynamic_t *dy = &s3->dynamic;
-    const core_driveline_t *dl = &cal->derived.driveline;
+    const core_driveline_t *dl = &der->driveline;
     const core_system_t *sys = &s3->common;
     const real_t *x = values;
-    const real_t k_i = md->k_i, k_a = md->k_a, R = md->R_em, R_i = md->R_i;
-    const real_t n = (real_t)md->n_cells;
-    const real_t R_pack = cal->derived.R_pack;
+    const real_t k_i = md->k_i, k_a = md->k_a, R = md->R_em;
+    const real_t R_pack = der->R_pack;
     const int32_t n_table = md->n_soc_table < md->n_U_oc_table ? md->n_soc_table
                                                                : md->n_U_oc_table;
     const int32_t n_gears = md->n_ratios < CORE_LEN_MODEL_RATIOS ? md->n_ratios
                                                                  : CORE_LEN_MODEL_RATIOS;
     const bool t7 = has_test(sys, T7);
     const uint32_t dynamic_needs = dyn_needs(sys, T3, T7);
-    const real_t C_batt = md->C_batt * REAL_C(3600.0);                 /* [A s] */
-    const real_t disc_noise = divide(s3->root_disc_sigmas * s3->U_batt_sens_sigma, R_i * R);
 
-    const real_t Uf = diag_voltage_filter(&s->Uf, cal->derived.aU, x[COM_V_U_EM_CONTROL]);
+    const real_t Uf = diag_voltage_filter(&s->Uf, der->aU, x[COM_V_U_EM_CONTROL]);
     if (!s->has_soc) {
         s->has_soc = true;
         s->soc_lp = x[COM_V_SOC_EST];
     }
-    s->soc_lp += s3->a_soc * (x[COM_V_SOC_EST] - s->soc_lp);
+    s->soc_lp = eq_lowpass(s->soc_lp, x[COM_V_SOC_EST], s3->a_soc);
     dyn_speed_filters(dy, &s->w, x[COM_V_W_GB]);
     const int32_t gear = diag_sampled_gear(&s->diag, x[COM_V_GEAR], md->n_ratios);
     const bool in_gear = 1 <= gear && gear <= md->n_ratios;
@@ -205,27 +194,27 @@ void system3_residuals(const core_calibration_t *cal, system3_state_t *s,
     const real_t u_gb = m.u_gb;
     const real_t w_gb = x[COM_V_W_GB];
     m.w_em = md->u_em * u_gb * w_gb;
-    m.U_oc = truck_model_interp(x[COM_V_SOC_EST], md->soc_table, md->U_oc_table, n_table);
-    const real_t U_oc = m.U_oc;
+    const real_t U_oc = truck_model_interp(x[COM_V_SOC_EST], md->soc_table, md->U_oc_table, n_table);
+    m.E_oc = (real_t)md->n_cells * U_oc;
     const real_t Ua = x[COM_V_U_BATT_A], Ub = x[COM_V_U_BATT_B];
     const bool engaged = in_gear && x[COM_V_CLUTCH] >= REAL_C(0.5) && (dynamic_needs & ~usable) == 0U;
-    const driveline_validity_t v = driveline_validity_step(&dy->validity, s->engaged, engaged);
+    const dyn_validity_t v = dyn_validity_step(&dy->validity, s->engaged, engaged);
     s->engaged = v.engaged;
     /* T4: (4.8) posed when no discriminant h^2 +- P is within its noise of zero */
-    const real_t P = divide(divide(U_oc - divide(Ua, n), R_i) * Ua, R);
-    const real_t h = divide(m.w_em * k_a, REAL_C(2.0) * R);
-    const real_t disc_min = disc_noise * core_fabs(U_oc - divide(REAL_C(2.0) * Ua, n));
-    const bool ok4 = v.valid && core_fabs(h * h + P) >= disc_min
-                     && core_fabs(h * h - P) >= disc_min;
+    const real_t P = eq_battery_current_of_voltage(m.E_oc, Ua, der->inv_R_pack) * Ua * der->inv_R_em;
+    const real_t h = REAL_C(0.5) * m.w_em * k_a * der->inv_R_em;
+    const real_t disc_min = s3->disc_noise * core_fabs(U_oc - REAL_C(2.0) * Ua * der->inv_n_cells);
+    const bool ok4 = v.valid && core_fabs(eq_root_discriminant(h, P, 1)) >= disc_min
+                     && core_fabs(eq_root_discriminant(h, P, -1)) >= disc_min;
     const bool start4 = ok4 && !s->posed;
     s->posed = ok4;
     const bool uf_ok = core_fabs(Uf) >= dy->U_filt_min;
 
     /* the EM shaft speeds of T6 and T7 */
     m.Uf_div = uf_ok ? core_fabs(Uf) : REAL_C(1.0);
-    const real_t I_b = divide(n * U_oc - Ub, n * R_i);              /* from U_batt_sens_b */
-    const real_t I_em5 = divide(I_b * Ub, m.Uf_div);
-    const real_t we6 = divide(Uf - I_em5 * R, k_a);
+    const real_t I_b = eq_battery_current_of_voltage(m.E_oc, Ub, der->inv_R_pack); /* U_batt_sens_b's */
+    const real_t I_em5 = eq_em_current_of_battery(I_b, Ub, m.Uf_div);
+    const real_t we6 = eq_em_speed(Uf, I_em5, R, der->inv_k_a);
     dyn_speed_filters(dy, &s->we6, we6);
     if (sys->robust) {
         dyn_speed_filters(dy, &s->i5, I_em5);
@@ -235,17 +224,17 @@ void system3_residuals(const core_calibration_t *cal, system3_state_t *s,
     real_t I_em7 = REAL_C(0.0), we7 = REAL_C(0.0);
     if (t7) {
         /* dSoC/dt = (SoC - SoC_lp) / tau, the derivative of 1/(tau p + 1) */
-        m.I_b7 = divide(-C_batt * (x[COM_V_SOC_EST] - s->soc_lp), s3->soc_derivative_tau_s);
-        m.U_b7 = max_of(md->U_batt_min, n * U_oc - R_pack * m.I_b7);
-        I_em7 = divide(m.I_b7 * m.U_b7, m.Uf_div);
-        we7 = divide(Uf - I_em7 * R, k_a);
+        m.I_b7 = -s3->C_per_tau * (x[COM_V_SOC_EST] - s->soc_lp);
+        m.U_b7 = max_of(md->U_batt_min, eq_battery_voltage(m.E_oc, R_pack, m.I_b7));
+        I_em7 = eq_em_current_of_battery(m.I_b7, m.U_b7, m.Uf_div);
+        we7 = eq_em_speed(Uf, I_em7, R, der->inv_k_a);
         dyn_speed_filters(dy, &s->we7, we7);
     }
 
     res->r[T1] = Ua - Ub;
     m.Uf = Uf;
-    m.I_em2 = divide(Uf - m.w_em * k_a, R);
-    res->r[T2] = t2(md, U_oc, m.I_em2, Uf, Ub, &m.I_b2);
+    m.I_em2 = eq_em_current(Uf, m.w_em, k_a, der->inv_R_em);
+    res->r[T2] = t2(cal, m.E_oc, m.I_em2, Uf, Ub, &m.I_b2);
     res->r[T3] = REAL_C(0.0);
     res->r[T4] = REAL_C(0.0);
     res->r[T5] = REAL_C(0.0);
@@ -259,43 +248,40 @@ void system3_residuals(const core_calibration_t *cal, system3_state_t *s,
     m.a = REAL_C(0.0);
     m.to_gb = REAL_C(0.0);
     if (v.valid) {
-        s->fuel += driveline_fuel_rate(dl, x[COM_V_ICE_CONTROLLER], u_gb * w_gb)
-                   * cal->com.tick_period;
+        s->fuel += eq_fuel_rate(dl, x[COM_V_ICE_CONTROLLER], u_gb * w_gb) * cal->com.tick_period;
         m.m = dl->m0 - s->fuel;
-        const real_t a = driveline_a(dl, gear, m.m);
-        const real_t to_gb = divide(REAL_C(1.0), md->u_em * u_gb);
+        const real_t a = eq_wheel_torque_a(dl, u_gb, m.m);
+        const real_t to_gb = der->to_gb[gear];       /* gear in 1..n_ratios (v.valid) */
         const real_t w6 = we6 * to_gb;                               /* w_gb from the EM */
         const real_t w_ice = u_gb * w_gb;
-        const real_t T_ice = driveline_T_ice(dl, x[COM_V_ICE_CONTROLLER], w_ice);
-        const b_args_t p = {dl, gear, m.m, x[COM_V_T_BRAKE_CONTROL]};
-        m.T_em3 = divide(k_i * (Uf - m.w_em * k_a), R);                /* (2.3) */
+        const real_t T_ice = eq_engine_torque(dl, x[COM_V_ICE_CONTROLLER], w_ice);
+        const b_args_t p = {dl, u_gb, m.m, x[COM_V_T_BRAKE_CONTROL]};
+        m.T_em3 = k_i * m.I_em2;                                     /* (2.3) */
         const real_t b3 = b_of(&p, m.T_em3, w_gb, w_ice, T_ice);
         const real_t b5 = b_of(&p, k_i * I_em5, w_gb, w_ice, T_ice);
-        const real_t T_ice6 = driveline_T_ice(dl, x[COM_V_ICE_CONTROLLER], u_gb * w6);
+        const real_t T_ice6 = eq_engine_torque(dl, x[COM_V_ICE_CONTROLLER], u_gb * w6);
         const real_t b6 = b_of(&p, k_i * I_em5, w6, u_gb * w6, T_ice6);
         if (v.start) {
-            driveline_residual_filter_init(&dy->rf, s->x3, a, s->w.w_lp, b3);
-            driveline_residual_filter_init(&dy->rf, s->x5, a, s->w.w_lp, b5);
-            driveline_residual_filter_init(&dy->rf, s->x6, a, s->we6.w_lp * to_gb, b6);
+            eq_residual_filter_init(&dy->rf, s->x3, a, s->w.w_lp, b3);
+            eq_residual_filter_init(&dy->rf, s->x5, a, s->w.w_lp, b5);
+            eq_residual_filter_init(&dy->rf, s->x6, a, s->we6.w_lp * to_gb, b6);
         }
-        res->r[T3] = driveline_residual_filter_step(&dy->rf, s->x3, a, b3, s->w.w_in);
+        res->r[T3] = eq_residual_filter_step(&dy->rf, s->x3, a, b3, s->w.w_in);
         if (ok4) {
             /* the four roots of (4.8), each filtered, the smallest real one chosen */
-            static const int32_t S1[4] = {1, 1, -1, -1};
-            static const int32_t S2[4] = {1, -1, 1, -1};
+            static const int32_t OUTER[4] = {1, 1, -1, -1};
+            static const int32_t INNER[4] = {1, -1, 1, -1};
             bool have = false;
             real_t best = REAL_C(0.0);
             for (int32_t j = 0; j < 4; j++) {
-                const real_t disc = h * h + (S2[j] > 0 ? P : -P);
+                const real_t disc = eq_root_discriminant(h, P, INNER[j]);
                 if (disc > REAL_C(0.0)) {                  /* a complex root is not valid */
-                    const real_t root = core_sqrt(disc);
-                    const real_t bj = b_of(&p, k_i * (-h + (S1[j] > 0 ? root : -root)), w_gb,
+                    const real_t bj = b_of(&p, k_i * eq_em_current_root(h, disc, OUTER[j]), w_gb,
                                            w_ice, T_ice);
                     if (start4) {
-                        driveline_residual_filter_init(&dy->rf, s->x4[j], a, s->w.w_lp, bj);
+                        eq_residual_filter_init(&dy->rf, s->x4[j], a, s->w.w_lp, bj);
                     }
-                    const real_t rj = driveline_residual_filter_step(&dy->rf, s->x4[j], a, bj,
-                                                                     s->w.w_in);
+                    const real_t rj = eq_residual_filter_step(&dy->rf, s->x4[j], a, bj, s->w.w_in);
                     if (!have || core_fabs(rj) < core_fabs(best)) {
                         best = rj;
                         have = true;
@@ -304,17 +290,16 @@ void system3_residuals(const core_calibration_t *cal, system3_state_t *s,
             }
             res->r[T4] = best;      /* no real root (h = P = 0 on the noise's edge): 0 */
         }
-        res->r[T5] = driveline_residual_filter_step(&dy->rf, s->x5, a, b5, s->w.w_in);
-        res->r[T6] = driveline_residual_filter_step(&dy->rf, s->x6, a, b6, s->we6.w_in * to_gb);
+        res->r[T5] = eq_residual_filter_step(&dy->rf, s->x5, a, b5, s->w.w_in);
+        res->r[T6] = eq_residual_filter_step(&dy->rf, s->x6, a, b6, s->we6.w_in * to_gb);
         if (t7) {
             const real_t w7 = we7 * to_gb;
             const real_t b7 = b_of(&p, k_i * I_em7, w7, u_gb * w7,
-                                   driveline_T_ice(dl, x[COM_V_ICE_CONTROLLER], u_gb * w7));
+                                   eq_engine_torque(dl, x[COM_V_ICE_CONTROLLER], u_gb * w7));
             if (v.start) {
-                driveline_residual_filter_init(&dy->rf, s->x7, a, s->we7.w_lp * to_gb, b7);
+                eq_residual_filter_init(&dy->rf, s->x7, a, s->we7.w_lp * to_gb, b7);
             }
-            res->r[T7] = driveline_residual_filter_step(&dy->rf, s->x7, a, b7,
-                                                        s->we7.w_in * to_gb);
+            res->r[T7] = eq_residual_filter_step(&dy->rf, s->x7, a, b7, s->we7.w_in * to_gb);
         }
         m.T_em5 = k_i * I_em5;
         m.a = a;

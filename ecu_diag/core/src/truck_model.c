@@ -1,4 +1,4 @@
-/* The truck model: ecu_diag/truck_model.py, operation for operation. */
+/* The table lookup and the bounds: ecu_diag/truck_model.py, operation for operation. */
 #include "truck_model.h"
 
 real_t truck_model_interp(real_t x, const real_t *xs, const real_t *ys, int32_t n)
@@ -16,21 +16,6 @@ real_t truck_model_interp(real_t x, const real_t *xs, const real_t *ys, int32_t 
         }
     }
     return ys[n - 1];
-}
-
-real_t truck_model_battery_current(real_t P, real_t E_oc, real_t R, real_t U_min, real_t I_max)
-{
-    real_t I;
-    if (E_oc <= U_min) {
-        I = P / U_min;                                   /* (2.4): max{0.1, U_batt} */
-    } else {
-        const real_t disc = E_oc * E_oc - REAL_C(4.0) * R * P;
-        /* no real root: the current of the largest power, E_oc / 2R; else the root near
-         * P / E_oc, written so that E_oc + sqrt(disc) > 0 divides */
-        I = disc < REAL_C(0.0) ? E_oc / (REAL_C(2.0) * R)
-                               : REAL_C(2.0) * P / (E_oc + core_sqrt(disc));
-    }
-    return I > I_max ? I_max : (I < -I_max ? -I_max : I);   /* (3.5) */
 }
 
 real_t truck_model_battery_current_bound(real_t I_em, real_t w_em, real_t I_b, real_t E_oc,
@@ -54,4 +39,12 @@ real_t truck_model_power_balance_bound(real_t I_b, real_t U_b, real_t k_i, real_
                                        real_t d_ki, real_t d_Ri)
 {
     return k_i * (d_ki * core_fabs(I_b * U_b) + (REAL_C(1.0) + d_ki) * R_pack * d_Ri * I_b * I_b);
+}
+
+real_t truck_model_road_bound(const core_driveline_t *dl, real_t m, real_t d_m, real_t d_Cr,
+                              real_t grade)
+{
+    /* m g ((1 + d_m)(C_r (1 + d_Cr) + grade) - C_r) r_w / (u_em u_final); u_em u_final > 0 */
+    const real_t over = (REAL_C(1.0) + d_m) * (dl->C_r * (REAL_C(1.0) + d_Cr) + grade) - dl->C_r;
+    return dl->u_em_u_f > REAL_C(0.0) ? m * dl->g * over * dl->r_w / dl->u_em_u_f : REAL_C(0.0);
 }

@@ -21,21 +21,22 @@
  * (written here, since newlib-nano's printf has no %a). The equations of a DRIVER line,
  * with m the calibration's m0, d_* the relative uncertainties of [model.bounds] and the
  * latest decoded signals:
- *   n, valid, start, update = driveline_validity_step of system 2's validity over n,
+ *   n, valid, start, update = dyn_validity_step of system 2's validity over n,
  *       engaged when the clutch is closed in a gear;
- *   a = driveline_a(gear, m), T_ice = driveline_T_ice(ice_controller, w_ice),
- *   fuel_rate = driveline_fuel_rate(ice_controller, w_ice),
- *   b = driveline_b(gear, m, w_gb, w_ice, T_ice, T_em, T_brake_control),
- *   r = driveline_residual_filter_step of system 2's filter over (a, b, w_gb), its state
- *       set by driveline_residual_filter_init at the first DRIVER frame and at start;
+ *   a = eq_wheel_torque_a(u_gb, m), T_ice = eq_engine_torque(ice_controller, w_ice),
+ *   fuel_rate = eq_fuel_rate(ice_controller, w_ice),
+ *   b = eq_wheel_torque_b(u_gb, m, w_gb, w_ice, T_ice, T_em, T_brake_control), u_gb the
+ *       gear's ratio (0 outside 1..n_ratios),
+ *   r = eq_residual_filter_step of system 2's filter over (a, b, w_gb), its state
+ *       set by eq_residual_filter_init at the first DRIVER frame and at start;
  *   E_oc = n_cells truck_model_interp(SoC_est, soc_table, U_oc_table),
- *   I_b = truck_model_battery_current(U_em I_em, E_oc, R_pack, U_batt_min, I_batt_max),
+ *   I_b = eq_battery_current(U_em I_em, E_oc, R_pack, U_batt_min, I_batt_max),
  *   dI = truck_model_battery_current_bound(I_em, w_em, I_b, E_oc, R_em, k_a, R_pack, d_R,
  *       d_ka, d_Ri, U_batt_min),
  *   dP = truck_model_power_balance_bound(I_b, U_batt_a, k_i, R_pack, d_ki, d_Ri),
  *   dT = truck_model_em_torque_bound(T_em, w_em, k_i, k_a, R_em, d_R, d_ki, d_ka),
- *   road = driveline_road_bound(m, d_m, d_Cr, grade),
- *   T = cusum_step(T, I_batt - I_b, nu) with system 1's first test's nu of the gear,
+ *   road = truck_model_road_bound(m, d_m, d_Cr, grade),
+ *   T = eq_cusum_step(T, I_batt - I_b, nu) with system 1's first test's nu of the gear,
  *   candidates = isolation_candidates(T > J: test 0 alarmed) over system 1's masks.
  * The self-test (test_core.c) runs the rest of the core: e2e_crc8_sae_j1850 and
  * e2e_next_counter.
@@ -46,9 +47,9 @@
 #include <string.h>
 
 #include "calibration.h"
-#include "cusum.h"
-#include "driveline.h"
+#include "dynamic.h"
 #include "e2e.h"
+#include "equations.h"
 #include "frame_io.h"
 #include "isolation.h"
 #include "truck.h"
@@ -228,24 +229,26 @@ static char *equations(char *p, const latest_t *l, trace_state_t *st)
     const core_dynamic_t *dyn = &c->system2.dynamic;
     const real_t R_pack = c->derived.R_pack;
     const int32_t gear = (int32_t)l->gear;
-    const driveline_validity_t v = driveline_validity_step(&dyn->validity, st->engaged,
-                                                           l->clutch >= REAL_C(0.5) && gear >= 1);
+    const dyn_validity_t v = dyn_validity_step(&dyn->validity, st->engaged,
+                                               l->clutch >= REAL_C(0.5) && gear >= 1);
     st->engaged = v.engaged;
-    const real_t a = driveline_a(dl, gear, dl->m0);
-    const real_t T_ice = driveline_T_ice(dl, l->ice_controller, l->w_ice);
-    const real_t fuel = driveline_fuel_rate(dl, l->ice_controller, l->w_ice);
-    const real_t b = driveline_b(dl, gear, dl->m0, l->w_gb, l->w_ice, T_ice, l->T_em,
-                                 l->T_brake_control);
+    const real_t u_gb = gear >= 1 && gear <= dl->n_ratios && gear <= CORE_LEN_MODEL_RATIOS
+                        ? dl->ratios[gear - 1] : REAL_C(0.0);
+    const real_t a = eq_wheel_torque_a(dl, u_gb, dl->m0);
+    const real_t T_ice = eq_engine_torque(dl, l->ice_controller, l->w_ice);
+    const real_t fuel = eq_fuel_rate(dl, l->ice_controller, l->w_ice);
+    const real_t b = eq_wheel_torque_b(dl, u_gb, dl->m0, l->w_gb, l->w_ice, T_ice, l->T_em,
+                                       l->T_brake_control);
     if (!st->started || v.start) {
-        driveline_residual_filter_init(&dyn->rf, st->x, a, l->w_gb, b);
+        eq_residual_filter_init(&dyn->rf, st->x, a, l->w_gb, b);
         st->started = true;
     }
-    const real_t r = driveline_residual_filter_step(&dyn->rf, st->x, a, b, l->w_gb);
+    const real_t r = eq_residual_filter_step(&dyn->rf, st->x, a, b, l->w_gb);
     const real_t E_oc = (real_t)md->n_cells
                         * truck_model_interp(l->SoC_est, md->soc_table, md->U_oc_table,
                                              md->n_soc_table);
-    const real_t I_b = truck_model_battery_current(l->U_em * l->I_em, E_oc, R_pack,
-                                                   md->U_batt_min, md->I_batt_max);
+    const real_t I_b = eq_battery_current(l->U_em * l->I_em, E_oc, R_pack, md->U_batt_min,
+                                          md->I_batt_max);
     const real_t dI = truck_model_battery_current_bound(l->I_em, l->w_em, I_b, E_oc, md->R_em,
                                                         md->k_a, R_pack, d->R_em, d->k_a,
                                                         d->R_i, md->U_batt_min);
@@ -253,9 +256,9 @@ static char *equations(char *p, const latest_t *l, trace_state_t *st)
                                                       d->R_i);
     const real_t dT = truck_model_em_torque_bound(l->T_em, l->w_em, md->k_i, md->k_a, md->R_em,
                                                   d->R_em, d->k_i, d->k_a);
-    const real_t road = driveline_road_bound(dl, dl->m0, d->m, d->C_r, d->grade);
+    const real_t road = truck_model_road_bound(dl, dl->m0, d->m, d->C_r, d->grade);
     const int32_t g = gear >= 0 && gear < CORE_GEAR_TABLE_LEN ? gear : 0;
-    st->T = cusum_step(st->T, l->I_batt - I_b, s1->tests[0].nu[g]);
+    st->T = eq_cusum_step(st->T, l->I_batt - I_b, s1->tests[0].nu[g]);
     const uint32_t alarmed = st->T > s1->tests[0].J ? 1u : 0u;
     const uint32_t candidates = isolation_candidates(alarmed, s1->masks, s1->n_tests,
                                                      s1->all_faults);

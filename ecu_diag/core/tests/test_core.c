@@ -4,7 +4,7 @@
 #include <stdio.h>
 
 #include "calibration.h"
-#include "cusum.h"
+#include "equations.h"
 #include "e2e.h"
 #include "isolation.h"
 
@@ -43,13 +43,13 @@ static void test_e2e(void)
 
 static void test_cusum(void)
 {
-    check(cusum_step(REAL_C(0.0), REAL_C(3.0), REAL_C(1.0)) == REAL_C(2.0), "CUSUM sums |r| - nu");
-    check(cusum_step(REAL_C(0.0), REAL_C(-3.0), REAL_C(1.0)) == REAL_C(2.0), "CUSUM takes |r|");
-    check(cusum_step(REAL_C(1.0), REAL_C(0.5), REAL_C(2.0)) == REAL_C(0.0), "CUSUM floors at 0");
-    check(cusum_step(REAL_C(5.0), REAL_C(0.0), REAL_C(1.0)) == REAL_C(4.0), "CUSUM decays by nu");
+    check(eq_cusum_step(REAL_C(0.0), REAL_C(3.0), REAL_C(1.0)) == REAL_C(2.0), "CUSUM sums |r| - nu");
+    check(eq_cusum_step(REAL_C(0.0), REAL_C(-3.0), REAL_C(1.0)) == REAL_C(2.0), "CUSUM takes |r|");
+    check(eq_cusum_step(REAL_C(1.0), REAL_C(0.5), REAL_C(2.0)) == REAL_C(0.0), "CUSUM floors at 0");
+    check(eq_cusum_step(REAL_C(5.0), REAL_C(0.0), REAL_C(1.0)) == REAL_C(4.0), "CUSUM decays by nu");
     real_t T = REAL_C(0.0);
     for (int i = 0; i < 8; i++) {
-        T = cusum_step(T, REAL_C(1.5), REAL_C(0.5));
+        T = eq_cusum_step(T, REAL_C(1.5), REAL_C(0.5));
     }
     check(T == REAL_C(8.0), "CUSUM over 8 ticks of 1.5 - 0.5");
 }

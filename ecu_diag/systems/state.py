@@ -1,0 +1,72 @@
+"""The typed state records the diagnosis systems keep: fixed fields, explicit flags for
+"not initialised yet", nothing allocated after ``init_state``. Each is the C core's
+struct of the same name, field for field (include/diagnosis.h, include/dynamic.h)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(slots=True)
+class Lowpass:
+    """A (3.5) filter: y, within its input's range, once initialised (diag_filter_t)."""
+    initialised: bool = False
+    y: float = 0.0
+
+
+@dataclass(slots=True)
+class Speed:
+    """A speed (or current) through the input filter and the (4.7) low-pass, started on
+    its first input (dyn_speed_t). Both stay within the input's range."""
+    started: bool = False
+    w_in: float = 0.0
+    w_lp: float = 0.0
+
+
+@dataclass(slots=True)
+class Filter:
+    """(4.3)-(4.6)'s state: x [N m], within +-(alpha a w_max + |b|max), and b_f = F b [N m],
+    within |b|max (the C's real_t x[2])."""
+    x: float = 0.0
+    b_f: float = 0.0
+
+
+@dataclass(slots=True)
+class DiagState:
+    """What every system keeps (diag_state_t). Per enabled test k: T[k] the CUSUM, in
+    [0, inf); r[k] and bound[k] the tick before's, low-passed while it stayed valid;
+    valid[k] whether it was valid the tick before. failed: the latched alarms (bit k);
+    shadow[j] the shadow CUSUM of exoneration j, in [0, inf); exonerated: bit j when it
+    cleared its fault. gear_cmd: the tick before's gear command, once has_gear_cmd; gear:
+    the gear the tick's sensors were sampled in, 0..n_gears."""
+    T: list[float]
+    r: list[float]
+    bound: list[float]
+    valid: list[bool]
+    shadow: list[float]
+    failed: int = 0
+    exonerated: int = 0
+    has_gear_cmd: bool = False
+    gear_cmd: int = 0
+    gear: int = 0
+
+    @classmethod
+    def new(cls, n_tests: int, n_exonerations: int) -> DiagState:
+        return cls([0.0] * n_tests, [0.0] * n_tests, [0.0] * n_tests, [False] * n_tests,
+                   [0.0] * n_exonerations)
+
+
+@dataclass(slots=True)
+class Residuals:
+    """What a system's residuals give the step for a tick, in the order of its ``reads``
+    (diag_residuals_t): each residual, whether it is valid, its bound (robust systems),
+    and effect[j], the residual change of exoneration j's fault."""
+    r: list[float]
+    valid: list[bool]
+    bound: list[float]
+    effect: list[float]
+
+    @classmethod
+    def new(cls, n_residuals: int, n_exonerations: int) -> Residuals:
+        return cls([0.0] * n_residuals, [False] * n_residuals, [0.0] * n_residuals,
+                   [0.0] * n_exonerations)
