@@ -1,6 +1,7 @@
 """Benchmark: the ECU's cost per tick -- receive from a python-can bus, check, decode,
 assemble, run the diagnoser slot, encode its frames -- p50 and p99 in microseconds.
-Target: p99 < 1 ms in CPython; with the C core (--core c), System 3 p99 <= 200 us."""
+With --core c or c-float, Com (check, decode, assemble) and the diagnosis run in the C
+core. Target: p99 < 1 ms in CPython; with the C core (--core c), System 3 p99 <= 200 us."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import can
 from bench.docs import write_figures
 from ecu_diag.calibration import load_calibration
 from ecu_diag.core import CORES
-from ecu_diag.core.library import diagnoser
+from ecu_diag.core import library
 from ecu_diag.ecu import Ecu
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import from_cycle
@@ -38,7 +39,8 @@ def main() -> None:
         row = sim.step()
         ticks.append(pub.frames(k, row[0], row))
     cal = load_calibration()
-    ecu = Ecu(db, cal, args.system, diagnoser=diagnoser(args.system, cal, args.core))
+    ecu = Ecu(db, cal, args.system, diagnoser=library.diagnoser(args.system, cal, args.core),
+              com=library.com(cal, args.core))
     costs = []
     with can.Bus(interface="virtual", channel="bench-ecu") as tx, \
          can.Bus(interface="virtual", channel="bench-ecu") as rx:

@@ -46,8 +46,8 @@ OBJ = FIRMWARE / "obj"
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-icount", "shift=0",
         "-semihosting-config", "enable=on,target=native"]
 INSTRUCTIONS_PER_COUNT = 40            # 1 ns an instruction, 25 MHz SysTick
-COMMON = ("com", "truck", "e2e", "calibration", "cusum", "isolation", "diagnosis", "truck_model")
-DYNAMIC = ("driveline", "dynamic")     # the wheel-torque balance of Systems 2 and 3
+COMMON = ("com", "truck", "e2e", "calibration", "equations", "isolation", "diagnosis", "truck_model")
+DYNAMIC = ("dynamic",)                 # what the wheel-torque balances of Systems 2 and 3 share
 SCENARIO = ('name = "u_batt_a_at_30s"\ncycle = "ftp75"\nduration_s = 70.0\nseed = 1\n\n'
             '[[faults]]\nname = "f_U_batt_sens_a"\nstart_s = 30.0\nmagnitude = 20.0\n')
 
@@ -68,7 +68,7 @@ def record(folder: Path) -> Path:
 
 
 def objects(system: int) -> list[str]:
-    return [*COMMON, *(DYNAMIC if system > 1 else ("driveline",)), f"system{system}"]
+    return [*COMMON, *(DYNAMIC if system > 1 else ()), f"system{system}"]
 
 
 def state_bytes(system: int) -> int:

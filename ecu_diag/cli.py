@@ -85,11 +85,11 @@ def main(argv: list[str] | None = None) -> int:
         cal = load_calibration(args.calibration)
         if args.report and not args.report.parent.exists():
             raise LogError(f"{args.report}: folder {args.report.parent} does not exist")
-        diagnoser = None
-        if args.core != "python":                 # the C core, built for this calibration
-            from ecu_diag.core.library import diagnoser as core_diagnoser
-            diagnoser = core_diagnoser(args.system, cal, args.core)
-        ecu = Ecu(db, cal, args.system, diagnoser=diagnoser)
+        diagnoser = com = None
+        if args.core != "python":       # the C core's Com and system, built for this calibration
+            from ecu_diag.core import library
+            diagnoser, com = library.diagnoser(args.system, cal, args.core), library.com(cal, args.core)
+        ecu = Ecu(db, cal, args.system, diagnoser=diagnoser, com=com)
         if args.command == "run":
             bus = open_bus(args.interface, args.channel, args.bitrate)
             print(f"ecu-diag: system {args.system} on {args.interface or 'default'} "

@@ -23,8 +23,9 @@ _NO_TEST = TestResult()         # a status frame's slot beyond the system's test
 
 class Ecu:
     def __init__(self, db, calibration: dict, system: int, diagnoser=None, com: Com | None = None):
-        """``com``: a Com that already assembled the ticks, shared by several ECUs that
-        are handed them with ``diagnose`` (bench.loop); by default the ECU has its own."""
+        """``com``: the ECU's Com: a C core's (core.library.com), or a Com that already
+        assembled the ticks, shared by several ECUs that are handed them with ``diagnose``
+        (bench.loop); by default the ECU has its own Python Com."""
         cc = calibration["com"]
         self.system = system
         self.dt = cc["tick_period"]

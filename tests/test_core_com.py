@@ -7,9 +7,10 @@ remote and error frames), reordered within a tick, across a plant restart and th
 wrap of the tick number, and under hypothesis' mutations of all of these.
 
 The double build gives the Python's Tick objects exactly. The float build gives the same
-ticks but for the values, each of which is the Python's double rounded to the nearest float
-(decoding and range checks are made in double in both builds): a relative difference of at
-most 2^-24, measured 5.7e-8 on the plant run (U_batt_a), 0 for every integer signal."""
+ticks but for the values: it decodes raw * scale in float, two roundings (the scale's and
+the product's), so a value is within 2^-23 relative of the Python's double (measured
+8.0e-8 on the plant run, U_batt_a), and every integer signal exactly. Both builds check the
+ranges on the raw integers, so they refuse exactly the frames the Python refuses."""
 
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ PLANT_MESSAGES = messages_from(DB, PLANT)
 ECU_MESSAGES = messages_from(DB, ECU)
 DBC_IDS = {m.frame_id for m in DB.messages}
 RUN = {"cycle": "ftp75", "duration_s": 20.0, "seed": 4}          # 1601 ticks
-FLOAT_RTOL = 2.0 ** -24                                           # round to nearest
+FLOAT_RTOL = 2.0 ** -23                     # two roundings to float: the scale and the product
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +131,8 @@ def same_ticks(numeric: str, c: list, p: list, where: str) -> None:
             pt.tick, pt.fresh, pt.timed_out, pt.outage_from), where
         assert list(ct.values) == list(pt.values), where
         for k, v in pt.values.items():
-            assert ct.values[k] == f32(v), f"{where}: {k} C {ct.values[k]!r}, Python {v!r}"
+            assert abs(ct.values[k] - v) <= FLOAT_RTOL * abs(v), (
+                f"{where}: {k} C {ct.values[k]!r}, Python {v!r}")
 
 
 def run_both(core: Core, frames, timeout: int = TIMEOUT) -> tuple[Com, list]:
@@ -356,7 +358,7 @@ def test_mutated_streams_give_the_same_ticks(cores, numeric, data):
 
 
 def test_the_float_builds_values_differ_by_their_rounding_to_float_only(cores):
-    """On the plant run: within 2^-24 relative of the Python's, integer signals exactly."""
+    """On the plant run: within 2^-23 relative of the Python's, integer signals exactly."""
     py, com, p, c = Com(DB, TIMEOUT), cores["float"].com(TIMEOUT), [], []
     for f in flat(ticks_of()):
         p += py.receive(f)
@@ -364,10 +366,28 @@ def test_the_float_builds_values_differ_by_their_rounding_to_float_only(cores):
     assert len(c) == len(p) == len(_rows()[2])
     worst = {k: max(abs(ct.values[k] - pt.values[k]) / abs(pt.values[k]) if pt.values[k] else
                     abs(ct.values[k]) for ct, pt in zip(c, p)) for k in p[0].values}
+    print(f"\nfloat Com: largest relative difference {max(worst.values()):.3g} "
+          f"({max(worst, key=worst.get)})")
     assert 0.0 < max(worst.values()) <= FLOAT_RTOL, worst
     integers = {s.name for m in PLANT_MESSAGES for s in m.signals
                 if isinstance(s.scale, int) and isinstance(s.offset, int)}
     assert all(worst[k] == 0.0 for k in integers & set(worst)), worst
+
+
+def test_the_raw_range_checks_accept_exactly_what_the_pythons_checker_accepts():
+    """Every raw value of every plant signal of up to 16 bits: within the generated raw
+    limits exactly when its decode is within the DBC's [minimum, maximum] (the Checker's
+    test), so the C refuses out_of_range exactly as the Python does."""
+    from ecu_diag.core.generate import raw_limits
+    for m in PLANT_MESSAGES:
+        for s in m.signals:
+            lo, hi, lo_bits, hi_bits = raw_limits(m, s)
+            if s.length > 16:
+                continue                        # the 20-bit tick: its whole range is in range
+            for raw in range(lo_bits, hi_bits + 1):
+                v = s.conversion.raw_to_scaled(raw)
+                inside = (s.minimum is None or v >= s.minimum) and (s.maximum is None or v <= s.maximum)
+                assert (lo <= raw <= hi) == inside, (m.name, s.name, raw, v)
 
 
 def test_a_counter_the_c_cannot_take_exactly_is_refused_by_the_generator():

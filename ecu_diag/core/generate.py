@@ -23,7 +23,9 @@ writes into ecu_diag/core/generated/ (or DIR):
   of those messages but crc, alive_counter and tick, as ``ecu_diag.com.Com.values``), and
   for src/com.c only each message's frame id and length (the codec's macros), CRC byte
   (``truckbus.e2e.crc_byte_index``), counter and tick signals, and a decoder over the
-  codec's ``unpack``, ``_decode`` and ``_is_in_phys_range`` functions.
+  codec's ``unpack``: each signal's value computed as the codec's ``_decode`` does, in
+  ``real_t``, so the float build needs no double arithmetic, and its DBC range checked
+  on the raw integer, between the raw values the Python's decode takes within it.
 
 A calibration ``load_calibration`` or a diagnosis system refuses is refused with its
 one-line message (exit 1). ``--check`` writes nothing and exits 1 with one line naming
@@ -130,6 +132,49 @@ _MESSAGE_T = """typedef struct {
 """
 
 
+def _decode(s, raw: str) -> str:
+    """The C of a signal's physical value from its raw ``raw``, in real_t: the codec's
+    ``(double)value * scale + offset``, a factor of 1 and a term of 0 left out as it does."""
+    if s.scale <= 0:
+        raise DbcError(f"{s.name}: a scale of {s.scale}; the ECU decodes positive scales only")
+    text = f"(real_t){raw}"
+    if s.scale != 1:
+        text += f" * REAL_C({float(s.scale)!r})"
+    if s.offset != 0:
+        text += f" + REAL_C({float(s.offset)!r})"
+    return text
+
+
+def raw_limits(m, s) -> tuple[int, int, int, int]:
+    """The raw values of signal s of message m that decode within the DBC's [minimum,
+    maximum] as the Python's Checker sees it: (lo, hi, and the raw's bit range lo_bits,
+    hi_bits). lo and hi are the first and last raw values whose cantools decode
+    (raw_to_scaled, the Python's arithmetic) is within them, found by bisection: the
+    decode is monotonic for a positive scale."""
+    lo_bits, hi_bits = (-(1 << (s.length - 1)), (1 << (s.length - 1)) - 1) if s.is_signed \
+        else (0, (1 << s.length) - 1)
+    value = s.conversion.raw_to_scaled
+
+    def first(ok, lo, hi):            # the first raw in [lo, hi] with ok, hi + 1 if none
+        while lo <= hi:
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid - 1) if ok(mid) else (mid + 1, hi)
+        return lo
+    lo = lo_bits if s.minimum is None else first(lambda r: value(r) >= s.minimum, lo_bits, hi_bits)
+    hi = hi_bits if s.maximum is None else first(lambda r: value(r) > s.maximum, lo_bits, hi_bits) - 1
+    if lo > hi:
+        raise DbcError(f"{m.name}.{s.name}: no raw value decodes within [{s.minimum}, {s.maximum}]")
+    return lo, hi, lo_bits, hi_bits
+
+
+def _raw_checks(m, s, raw: str) -> list[str]:
+    """The C conditions that the raw value ``raw`` is within raw_limits; a limit the raw's
+    bit range cannot pass is left out."""
+    lo, hi, lo_bits, hi_bits = raw_limits(m, s)
+    u = "" if s.is_signed else "u"
+    return ([f"{raw} >= {lo}{u}"] if lo > lo_bits else []) + ([f"{raw} <= {hi}{u}"] if hi < hi_bits else [])
+
+
 def com(db, codec_header: str) -> dict[str, str]:
     """com_plant.h (sizes, message bits and value indices) and com_plant_table.h (the
     messages' table and decoder, for src/com.c only), naming the codec's macros and
@@ -186,18 +231,17 @@ def com(db, codec_header: str) -> dict[str, str]:
         cases += [f"    case COM_MSG_{m.name.upper()}: {{",
                   f"        struct {db_name}_{snake}_t m;",
                   f"        (void){db_name}_{snake}_unpack(&m, data, {macro(m, 'LENGTH')});"]
-        cases += [f"        signals[{j}] = {function(m, s, 'decode')}(m.{camel_to_snake_case(s.name)});"
+        function(m, m.signals[0], "decode")          # the codec's names, as checked
+        cases += [f"        signals[{j}] = {_decode(s, 'm.' + camel_to_snake_case(s.name))};"
                   for j, s in enumerate(m.signals)]
-        cases += ["        return " + "\n            && ".join(
-                      f"{function(m, s, 'is_in_phys_range')}(signals[{j}])"
-                      for j, s in enumerate(m.signals)) + ";",
-                  "    }"]
+        checks = [c for s in m.signals for c in _raw_checks(m, s, "m." + camel_to_snake_case(s.name))]
+        cases += ["        return " + ("\n            && ".join(checks) or "true") + ";", "    }"]
     table = (origin + ".\n * For src/com.c only: each message's frame id and length (the codec's),"
              " its CRC byte\n * (truckbus.e2e.crc_byte_index), where its alive counter, tick and"
              " values are among its\n * signals, and its decoder over the codec. */\n"
              "#ifndef COM_PLANT_TABLE_H\n#define COM_PLANT_TABLE_H\n\n"
              "#include <stdbool.h>\n#include <stdint.h>\n\n"
-             "#include \"com_plant.h\"\n#include \"truck.h\"\n\n" + _MESSAGE_T + "\n"
+             "#include \"com_plant.h\"\n#include \"core_types.h\"\n#include \"truck.h\"\n\n" + _MESSAGE_T + "\n"
              "static const com_message_t COM_MESSAGES[COM_N_MESSAGES] = {\n"
              + "\n".join(rows) + "\n};\n\n"
              "/* the messages other nodes send (the ECU's own): not the ECU's to check */\n"
@@ -205,11 +249,13 @@ def com(db, codec_header: str) -> dict[str, str]:
              + "\n".join(f"    {macro(m, 'FRAME_ID')}," for m in others) + "\n};\n\n"
              "static const char *const COM_VALUE_NAMES[COM_N_VALUES] = {\n"
              + "\n".join(f"    \"{v}\"," for v in values) + "\n};\n\n"
-             "/* The signals of a frame of message (its length in bytes at data) in DBC order,"
-             " as cantools'\n * decode(scaling=True) gives them, in double; true when every"
-             " one is within its DBC\n * [minimum, maximum] (the codec's is_in_phys_range). */\n"
+             "/* The signals of a frame of message (its length in bytes at data, unpacked by the"
+             " codec) in DBC\n * order, raw * scale + offset as the codec's _decode computes it,"
+             " in real_t; true when every\n * one is within its DBC [minimum, maximum]: checked on"
+             " the raw integers, whose limits are the\n * raw values cantools' decode(scaling=True)"
+             " takes within them, so both builds refuse what\n * the Python refuses. */\n"
              "static bool com_decode(int32_t message, const uint8_t *data,"
-             " double signals[COM_MAX_SIGNALS])\n{\n"
+             " real_t signals[COM_MAX_SIGNALS])\n{\n"
              "    switch (message) {\n" + "\n".join(cases) + "\n"
              "    default:\n        return false;\n    }\n}\n\n#endif\n")
     return {"com_plant.h": (origin + ". */\n#ifndef COM_PLANT_H\n#define COM_PLANT_H\n\n"

@@ -101,3 +101,15 @@ def diagnoser(system: int, calibration: dict, core: str):
     if core not in NUMERIC:
         raise ValueError(f"core: expected one of {', '.join(CORES)}, got {core!r}")
     return getattr(core_for(calibration, NUMERIC[core]), f"system{system}")()
+
+
+def com(calibration: dict, core: str):
+    """ECU Com on ``core`` for ecu.Ecu's ``com``: None for "python" (the Ecu's own Python
+    Com), src/com.c of the library of diagnoser's for "c" and "c-float", so that the whole
+    receive-to-diagnosis path runs in C. Its ticks are the Python Com's (the double build's
+    bit for bit, tests/test_core_com.py)."""
+    if core == "python":
+        return None
+    if core not in NUMERIC:
+        raise ValueError(f"core: expected one of {', '.join(CORES)}, got {core!r}")
+    return core_for(calibration, NUMERIC[core]).com(calibration["com"]["timeout_ticks"])

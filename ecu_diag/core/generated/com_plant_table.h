@@ -11,6 +11,7 @@
 #include <stdint.h>
 
 #include "com_plant.h"
+#include "core_types.h"
 #include "truck.h"
 
 typedef struct {
@@ -70,101 +71,99 @@ static const char *const COM_VALUE_NAMES[COM_N_VALUES] = {
     "brake",
 };
 
-/* The signals of a frame of message (its length in bytes at data) in DBC order, as cantools'
- * decode(scaling=True) gives them, in double; true when every one is within its DBC
- * [minimum, maximum] (the codec's is_in_phys_range). */
-static bool com_decode(int32_t message, const uint8_t *data, double signals[COM_MAX_SIGNALS])
+/* The signals of a frame of message (its length in bytes at data, unpacked by the codec) in DBC
+ * order, raw * scale + offset as the codec's _decode computes it, in real_t; true when every
+ * one is within its DBC [minimum, maximum]: checked on the raw integers, whose limits are the
+ * raw values cantools' decode(scaling=True) takes within them, so both builds refuse what
+ * the Python refuses. */
+static bool com_decode(int32_t message, const uint8_t *data, real_t signals[COM_MAX_SIGNALS])
 {
     switch (message) {
     case COM_MSG_PLANT_SPEED_A: {
         struct truck_plant_speed_a_t m;
         (void)truck_plant_speed_a_unpack(&m, data, TRUCK_PLANT_SPEED_A_LENGTH);
-        signals[0] = truck_plant_speed_a_crc_decode(m.crc);
-        signals[1] = truck_plant_speed_a_alive_counter_decode(m.alive_counter);
-        signals[2] = truck_plant_speed_a_tick_decode(m.tick);
-        signals[3] = truck_plant_speed_a_w_ice_decode(m.w_ice);
-        signals[4] = truck_plant_speed_a_w_em_decode(m.w_em);
-        return truck_plant_speed_a_crc_is_in_phys_range(signals[0])
-            && truck_plant_speed_a_alive_counter_is_in_phys_range(signals[1])
-            && truck_plant_speed_a_tick_is_in_phys_range(signals[2])
-            && truck_plant_speed_a_w_ice_is_in_phys_range(signals[3])
-            && truck_plant_speed_a_w_em_is_in_phys_range(signals[4]);
+        signals[0] = (real_t)m.crc;
+        signals[1] = (real_t)m.alive_counter;
+        signals[2] = (real_t)m.tick;
+        signals[3] = (real_t)m.w_ice * REAL_C(0.02);
+        signals[4] = (real_t)m.w_em * REAL_C(0.02);
+        return m.w_ice >= -5000
+            && m.w_ice <= 30000
+            && m.w_em >= -5000
+            && m.w_em <= 30000;
     }
     case COM_MSG_PLANT_SPEED_B: {
         struct truck_plant_speed_b_t m;
         (void)truck_plant_speed_b_unpack(&m, data, TRUCK_PLANT_SPEED_B_LENGTH);
-        signals[0] = truck_plant_speed_b_crc_decode(m.crc);
-        signals[1] = truck_plant_speed_b_alive_counter_decode(m.alive_counter);
-        signals[2] = truck_plant_speed_b_clutch_decode(m.clutch);
-        signals[3] = truck_plant_speed_b_w_gb_decode(m.w_gb);
-        signals[4] = truck_plant_speed_b_w_w_decode(m.w_w);
-        signals[5] = truck_plant_speed_b_t_em_decode(m.t_em);
-        return truck_plant_speed_b_crc_is_in_phys_range(signals[0])
-            && truck_plant_speed_b_alive_counter_is_in_phys_range(signals[1])
-            && truck_plant_speed_b_clutch_is_in_phys_range(signals[2])
-            && truck_plant_speed_b_w_gb_is_in_phys_range(signals[3])
-            && truck_plant_speed_b_w_w_is_in_phys_range(signals[4])
-            && truck_plant_speed_b_t_em_is_in_phys_range(signals[5]);
+        signals[0] = (real_t)m.crc;
+        signals[1] = (real_t)m.alive_counter;
+        signals[2] = (real_t)m.clutch;
+        signals[3] = (real_t)m.w_gb * REAL_C(0.02);
+        signals[4] = (real_t)m.w_w * REAL_C(0.01);
+        signals[5] = (real_t)m.t_em * REAL_C(0.05);
+        return m.w_gb >= -5000
+            && m.w_gb <= 20000
+            && m.w_w >= -5000
+            && m.w_w <= 15000
+            && m.t_em >= -32000
+            && m.t_em <= 32000;
     }
     case COM_MSG_PLANT_BATTERY: {
         struct truck_plant_battery_t m;
         (void)truck_plant_battery_unpack(&m, data, TRUCK_PLANT_BATTERY_LENGTH);
-        signals[0] = truck_plant_battery_crc_decode(m.crc);
-        signals[1] = truck_plant_battery_alive_counter_decode(m.alive_counter);
-        signals[2] = truck_plant_battery_u_batt_a_decode(m.u_batt_a);
-        signals[3] = truck_plant_battery_u_batt_b_decode(m.u_batt_b);
-        signals[4] = truck_plant_battery_i_batt_decode(m.i_batt);
-        return truck_plant_battery_crc_is_in_phys_range(signals[0])
-            && truck_plant_battery_alive_counter_is_in_phys_range(signals[1])
-            && truck_plant_battery_u_batt_a_is_in_phys_range(signals[2])
-            && truck_plant_battery_u_batt_b_is_in_phys_range(signals[3])
-            && truck_plant_battery_i_batt_is_in_phys_range(signals[4]);
+        signals[0] = (real_t)m.crc;
+        signals[1] = (real_t)m.alive_counter;
+        signals[2] = (real_t)m.u_batt_a * REAL_C(0.01);
+        signals[3] = (real_t)m.u_batt_b * REAL_C(0.01);
+        signals[4] = (real_t)m.i_batt * REAL_C(0.02);
+        return m.u_batt_a <= 60000u
+            && m.u_batt_b <= 60000u
+            && m.i_batt >= -30000
+            && m.i_batt <= 30000;
     }
     case COM_MSG_PLANT_EM: {
         struct truck_plant_em_t m;
         (void)truck_plant_em_unpack(&m, data, TRUCK_PLANT_EM_LENGTH);
-        signals[0] = truck_plant_em_crc_decode(m.crc);
-        signals[1] = truck_plant_em_alive_counter_decode(m.alive_counter);
-        signals[2] = truck_plant_em_i_em_decode(m.i_em);
-        signals[3] = truck_plant_em_u_em_decode(m.u_em);
-        signals[4] = truck_plant_em_u_em_control_decode(m.u_em_control);
-        return truck_plant_em_crc_is_in_phys_range(signals[0])
-            && truck_plant_em_alive_counter_is_in_phys_range(signals[1])
-            && truck_plant_em_i_em_is_in_phys_range(signals[2])
-            && truck_plant_em_u_em_is_in_phys_range(signals[3])
-            && truck_plant_em_u_em_control_is_in_phys_range(signals[4]);
+        signals[0] = (real_t)m.crc;
+        signals[1] = (real_t)m.alive_counter;
+        signals[2] = (real_t)m.i_em * REAL_C(0.05);
+        signals[3] = (real_t)m.u_em * REAL_C(0.02);
+        signals[4] = (real_t)m.u_em_control * REAL_C(0.02);
+        return m.i_em >= -32000
+            && m.i_em <= 32000
+            && m.u_em >= -30000
+            && m.u_em <= 30000
+            && m.u_em_control >= -30000
+            && m.u_em_control <= 30000;
     }
     case COM_MSG_PLANT_TORQUE_REQ: {
         struct truck_plant_torque_req_t m;
         (void)truck_plant_torque_req_unpack(&m, data, TRUCK_PLANT_TORQUE_REQ_LENGTH);
-        signals[0] = truck_plant_torque_req_crc_decode(m.crc);
-        signals[1] = truck_plant_torque_req_alive_counter_decode(m.alive_counter);
-        signals[2] = truck_plant_torque_req_t_ice_req_decode(m.t_ice_req);
-        signals[3] = truck_plant_torque_req_t_em_req_decode(m.t_em_req);
-        signals[4] = truck_plant_torque_req_t_brake_control_decode(m.t_brake_control);
-        return truck_plant_torque_req_crc_is_in_phys_range(signals[0])
-            && truck_plant_torque_req_alive_counter_is_in_phys_range(signals[1])
-            && truck_plant_torque_req_t_ice_req_is_in_phys_range(signals[2])
-            && truck_plant_torque_req_t_em_req_is_in_phys_range(signals[3])
-            && truck_plant_torque_req_t_brake_control_is_in_phys_range(signals[4]);
+        signals[0] = (real_t)m.crc;
+        signals[1] = (real_t)m.alive_counter;
+        signals[2] = (real_t)m.t_ice_req * REAL_C(0.1);
+        signals[3] = (real_t)m.t_em_req * REAL_C(0.02);
+        signals[4] = (real_t)m.t_brake_control * REAL_C(2.0);
+        return m.t_ice_req <= 60000u
+            && m.t_em_req >= -30000
+            && m.t_em_req <= 30000
+            && m.t_brake_control <= 65000u;
     }
     case COM_MSG_PLANT_DRIVER: {
         struct truck_plant_driver_t m;
         (void)truck_plant_driver_unpack(&m, data, TRUCK_PLANT_DRIVER_LENGTH);
-        signals[0] = truck_plant_driver_crc_decode(m.crc);
-        signals[1] = truck_plant_driver_alive_counter_decode(m.alive_counter);
-        signals[2] = truck_plant_driver_gear_decode(m.gear);
-        signals[3] = truck_plant_driver_ice_controller_decode(m.ice_controller);
-        signals[4] = truck_plant_driver_so_c_est_decode(m.so_c_est);
-        signals[5] = truck_plant_driver_acc_decode(m.acc);
-        signals[6] = truck_plant_driver_brake_decode(m.brake);
-        return truck_plant_driver_crc_is_in_phys_range(signals[0])
-            && truck_plant_driver_alive_counter_is_in_phys_range(signals[1])
-            && truck_plant_driver_gear_is_in_phys_range(signals[2])
-            && truck_plant_driver_ice_controller_is_in_phys_range(signals[3])
-            && truck_plant_driver_so_c_est_is_in_phys_range(signals[4])
-            && truck_plant_driver_acc_is_in_phys_range(signals[5])
-            && truck_plant_driver_brake_is_in_phys_range(signals[6]);
+        signals[0] = (real_t)m.crc;
+        signals[1] = (real_t)m.alive_counter;
+        signals[2] = (real_t)m.gear;
+        signals[3] = (real_t)m.ice_controller * REAL_C(2.0);
+        signals[4] = (real_t)m.so_c_est * REAL_C(2e-05);
+        signals[5] = (real_t)m.acc * REAL_C(0.004);
+        signals[6] = (real_t)m.brake * REAL_C(0.004);
+        return m.gear <= 12u
+            && m.ice_controller <= 65000u
+            && m.so_c_est <= 65000u
+            && m.acc <= 250u
+            && m.brake <= 250u;
     }
     default:
         return false;

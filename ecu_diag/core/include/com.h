@@ -10,9 +10,12 @@
  * restarts with its next frame; a gap of more than timeout_ticks whole ticks is an outage.
  *
  * The plant's messages, their order and the order of a tick's values are generated from
- * the DBC (com_plant.h). Decoding is cantools' codec (truck.c) in double, so the double
- * build's values are the Python's bit for bit; the float build holds each decoded double
- * rounded to the nearest float, and range checks are made on the double in both builds.
+ * the DBC (com_plant.h). Frames are unpacked by cantools' codec (truck.c) and each value
+ * is raw * scale + offset in real_t, as the codec's decode computes it: the double build's
+ * values are the Python's bit for bit, the float build's within a few float roundings
+ * (no double arithmetic on the target). Ranges are checked on the raw integers, between
+ * the raw values the Python's decode takes within the DBC's limits, so both builds refuse
+ * exactly what the Python refuses.
  *
  * Counters (refusals, timeouts, outages, ticks) count modulo 2^32. Tick numbers are int64
  * and >= 0: one tick handed on moves the number by less than COM_TICK_MOD (the generator

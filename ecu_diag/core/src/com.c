@@ -144,7 +144,7 @@ static int32_t complete(com_t *com, com_tick_t *t)
 }
 
 /* Com.accept of an accepted frame of message k, its signals decoded */
-static int32_t accept(com_t *com, int32_t k, const double signals[COM_MAX_SIGNALS],
+static int32_t accept(com_t *com, int32_t k, const real_t signals[COM_MAX_SIGNALS],
                       com_tick_t out[2])
 {
     const com_message_t *m = &COM_MESSAGES[k];
@@ -161,7 +161,7 @@ static int32_t accept(com_t *com, int32_t k, const double signals[COM_MAX_SIGNAL
     }
     com->frames |= bit(k);
     for (int32_t j = 0; j < (int32_t)m->n_values; j++) {
-        com->pending[m->first_value + j] = (real_t)signals[m->value_signal[j]];
+        com->pending[m->first_value + j] = signals[m->value_signal[j]];
     }
     if (m->has_tick) {
         com->has_raw_tick = true;
@@ -217,7 +217,7 @@ int32_t com_receive(com_t *com, uint32_t id, bool extended, bool remote_or_error
     if (data[m->crc_index] != e2e_frame_crc(data, dlc, m->crc_index)) {
         return refuse(com, COM_BAD_CRC);
     }
-    double signals[COM_MAX_SIGNALS];
+    real_t signals[COM_MAX_SIGNALS];
     const bool in_range = com_decode(k, data, signals);
     /* Checker.check_decoded: the counter is kept whether or not the frame passes */
     const uint8_t counter = (uint8_t)signals[m->alive_counter];
