@@ -31,6 +31,11 @@ DOUBLE_RTOL = 1e-12
 # rtol is about twice the largest difference measured (the comment: over 2000 examples of
 # these strategies each, with hypothesis' targeting, and the examples of _run). The Python
 # runs in double on the same float32 inputs; the float build holds its constants rounded.
+# a floor on the size of a float result and its terms, in their unit: below float's smallest
+# normal number (2^-126) a product is subnormal and keeps fewer digits (h = 1e-20 A: h^2 is
+# 5e-5 off, and -h + sqrt(h^2) 2.7e-26 A instead of 0), and a root of one of its square
+# root, so 1e-15 (A, V, N m, ...) floors both; no physical quantity here is that small
+TINY = 1e-15
 FLOAT_TOL = {
     "cusum_step": (3e-7, None),                 # 1.1e-7 of T + |r| + nu
     "em_current": (3e-7, None),                 # 1.0e-7 of (|U| + k_a |w|) / R
@@ -86,7 +91,7 @@ class Agreement:
 
     def see(self, c: float, p: float, what: str = "", scale: float | None = None) -> None:
         d = abs(c - p)
-        ref = abs(p) if self.numeric == "double" else max(abs(p), self.scale or scale)
+        ref = abs(p) if self.numeric == "double" else max(abs(p), self.scale or scale, TINY)
         rel = d / ref if ref else (0.0 if d == 0.0 else float("inf"))
         self.worst, self.example = max(self.worst, rel), max(self.example, rel)
         assert rel <= self.rtol, (
@@ -312,8 +317,11 @@ def test_the_roots_of_4_8_equal_the_pythons(cores, numeric):
             a.see(eq.em_current_root(h, disc_py, outer), equations.em_current_root(h, disc_py, outer),
                   ", root", scale=abs(h) + math.sqrt(disc_py))
 
+    # the examples: h^2 below float's smallest normal number, and h^2 of its smallest normal
+    # number, which underflows to 0 (see TINY)
     _run(check, "roots", numeric, reals(numeric, -300, 300), reals(numeric, -1e5, 1e5),
-         st.sampled_from([1, -1]), st.sampled_from([1, -1]))
+         st.sampled_from([1, -1]), st.sampled_from([1, -1]),
+         examples=[(f32(1e-20), 0.0, 1, 1), (2.0 ** -126, 0.0, 1, 1)])
 
 
 # -- (3.12.3), (4.2) over the calibration's Driveline ----------------------------------------
