@@ -178,7 +178,7 @@ def _raw_checks(m, s, raw: str) -> list[str]:
 def com(db, codec_header: str) -> dict[str, str]:
     """com_plant.h (sizes, message bits and value indices) and com_plant_table.h (the
     messages' table and decoder, for src/com.c only), naming the codec's macros and
-    functions as cantools does (each checked against the codec's header text)."""
+    functions as cantools does (the macros checked against the codec's header text)."""
     messages, values = com_layout(db)
     others = [m for m in db.messages if PLANT not in m.senders]
     if not 1 <= len(messages) <= 32:
@@ -190,11 +190,6 @@ def com(db, codec_header: str) -> dict[str, str]:
     def macro(m, what: str) -> str:
         name = f"{db_name.upper()}_{camel_to_snake_case(m.name).upper()}_{what}"
         assert f"#define {name} " in codec_header, name
-        return name
-
-    def function(m, s, what: str) -> str:
-        name = f"{db_name}_{camel_to_snake_case(m.name)}_{camel_to_snake_case(s.name)}_{what}"
-        assert f" {name}(" in codec_header, name
         return name
 
     origin = (f"/* {_BY}\n * From dbc/truck.dbc through cantools' database objects: the plant's"
@@ -231,7 +226,6 @@ def com(db, codec_header: str) -> dict[str, str]:
         cases += [f"    case COM_MSG_{m.name.upper()}: {{",
                   f"        struct {db_name}_{snake}_t m;",
                   f"        (void){db_name}_{snake}_unpack(&m, data, {macro(m, 'LENGTH')});"]
-        function(m, m.signals[0], "decode")          # the codec's names, as checked
         cases += [f"        signals[{j}] = {_decode(s, 'm.' + camel_to_snake_case(s.name))};"
                   for j, s in enumerate(m.signals)]
         checks = [c for s in m.signals for c in _raw_checks(m, s, "m." + camel_to_snake_case(s.name))]

@@ -28,7 +28,7 @@
  * failed: the latched alarms (bit k: test k), kept with latch_alarms only. shadow[j]: the
  * shadow CUSUM of exoneration j, in [0, inf); exonerated: bit j when entry j cleared its
  * fault. gear_cmd: the gear command of the tick before, 0..n_ratios, once has_gear_cmd
- * (the Python's None before the first tick); gear: the gear the tick's sensors were sampled
+ * (the Python's DiagState.has_gear_cmd); gear: the gear the tick's sensors were sampled
  * in, 0..n_ratios. */
 typedef struct {
     real_t T[CORE_MAX_TESTS];
@@ -44,7 +44,7 @@ typedef struct {
 } diag_state_t;
 
 /* A voltage filter's state (voltage_filter): y, within the range of its input, once
- * initialised (the Python's None before). */
+ * initialised (the Python's Lowpass record). */
 typedef struct {
     bool initialised;
     real_t y;

@@ -9,7 +9,7 @@
 #include "core_types.h"
 
 /* A speed (or current) through the input filter and the (4.7) low-pass: started on its
- * first input (the Python's None before it). w_in and w_lp stay within the range of the
+ * first input (the Python's Speed record). w_in and w_lp stay within the range of the
  * input (convex combinations of it). */
 typedef struct {
     bool started;

@@ -10,7 +10,7 @@ enum { T1 = 0, T2, T3, T4, N_RESIDUALS };
 /* the generated residual arrays hold System 1's (a negative size does not compile) */
 typedef char system1_residuals_fit[CORE_MAX_RESIDUALS >= N_RESIDUALS ? 1 : -1];
 
-/* the model's values of a tick that its bounds use (the Python's s["model"]) */
+/* the model's values of a tick that its bounds use (the arguments of the Python's bounds) */
 typedef struct {
     real_t T_em2;
     real_t w_em;

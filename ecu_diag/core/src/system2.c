@@ -14,12 +14,12 @@ enum { T1 = 0, T2, T3, T4, T5, N_RESIDUALS };
 /* the generated residual arrays hold System 2's (a negative size does not compile) */
 typedef char system2_residuals_fit[CORE_MAX_RESIDUALS >= N_RESIDUALS ? 1 : -1];
 
-/* the values of a tick its bounds use (the Python's s["model"] and s["dyn"]) */
+/* the values of a tick its bounds use (the arguments of the Python's bounds) */
 typedef struct {
     real_t w_em;
     real_t I_b2;
     real_t E_oc;
-    bool dyn;           /* s["dyn"] is not None: the dynamic model was valid */
+    bool dyn;           /* the dynamic model was valid */
     bool start;
     real_t u_gb;
     real_t m;

@@ -12,7 +12,7 @@ enum { T1 = 0, T2, T3, T4, T5, T6, T7, N_RESIDUALS };
 /* the generated residual arrays hold System 3's (a negative size does not compile) */
 typedef char system3_residuals_fit[CORE_MAX_RESIDUALS >= N_RESIDUALS ? 1 : -1];
 
-/* the values of a tick its bounds and fault effect use (the Python's s["model"], s["dyn"]) */
+/* the values of a tick its bounds and fault effect use (the arguments of the Python's bounds and fault_effect) */
 typedef struct {
     real_t w_em;
     real_t Uf;
