@@ -42,10 +42,11 @@ class ClosedLoop:
         self.url = m.group(0)
         return self.url
 
-    def start_ecu(self, report: Path, idle_s: float = 2.0) -> subprocess.Popen:
+    def start_ecu(self, report: Path, idle_s: float = 2.0, extra: tuple = ()) -> subprocess.Popen:
+        """``extra``: more ecu-diag run arguments (``--nvm FILE``, ``--core c``)."""
         return self._start(["ecu_diag", "run", "--system", str(self.system), "-i", "remote",
                             "-c", self.url, "--stop-after-idle", str(idle_s),
-                            "--report", str(report)])
+                            "--report", str(report), *extra])
 
     def run_plant(self, plant_args: list[str], summary: Path) -> subprocess.Popen:
         return self._start(["plant_sim", "run", *plant_args, "-i", "remote", "-c", self.url,

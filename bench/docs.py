@@ -340,10 +340,19 @@ def benchmarks(bench: dict | None) -> str:
         core = e.get("core", "python")
         on = "" if core == "python" else f" on the C core (`{core}`)"
         flag = "" if core == "python" else f" --core {core}"
+        alone = (f"; the ECU alone p50 {e['ecu_p50_us']:.0f} µs, p99 {e['ecu_p99_us']:.0f} µs"
+                 if "ecu_p50_us" in e else "")
+        beside = ""
+        if "baseline" in e:
+            b = e["baseline"]
+            beside = (f"; the Python core beside it: p50 {b['p50_us']:.0f} µs, p99 "
+                      f"{b['p99_us']:.0f} µs (C / Python: p50 {e['p50_us'] / b['p50_us']:.2f}, "
+                      f"p99 {e['p99_us'] / b['p99_us']:.2f}), frames sent "
+                      f"{'identical' if e.get('frames_identical') else 'different'}")
         rows.append(f"| ECU cost per tick, System {e['system']}{on} ({e['tests']} tests; receive, "
-                    f"check, decode, diagnose, encode; `bench_ecu.py --system {e['system']}{flag}`) | "
+                    f"check, decode, diagnose, pack, send; `bench_ecu.py --system {e['system']}{flag}`) | "
                     f"p50 {e['p50_us']:.0f} µs, p99 {e['p99_us']:.0f} µs, max {e['max_us']:.0f} "
-                    f"µs over {e['ticks']} ticks | {e['target']} |")
+                    f"µs over {e['ticks']} ticks{alone}{beside} | {e['target']} |")
     if "loop" in bench:
         lp = bench["loop"]
         rows.append(f"| plant and ECU over the hub, accelerated, {lp['sim_s']:.0f} s of FTP75 "

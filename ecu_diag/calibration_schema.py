@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 COMM_DTC = "lost_communication_plant"     # the DTC the ECU sets on a plant-frame timeout
+NVM_DTC = "nvm_integrity"                 # set when no copy of the stored DTC memory is valid
 
 
 class Invalid(ValueError):
@@ -96,10 +97,9 @@ POSITIVE = Number(0.0, above=True)            # divided by, or a time constant
 NON_NEGATIVE = Number(0.0)
 FRACTION = Number(0.0, above=True, hi=1.0)    # an efficiency
 COUNT = Number(0, whole=True)
-ONE_OR_MORE = Number(1, whole=True)           # a number of cells, or ticks between frames (a modulus)
+ONE_OR_MORE = Number(1, whole=True)           # a number of cells or cylinders
 
-COM = {"tick_period": POSITIVE, "timeout_ticks": COUNT, "status_every_ticks": ONE_OR_MORE,
-       "health_every_ticks": ONE_OR_MORE, "realtime_ratio": POSITIVE}
+COM = {"tick_period": POSITIVE, "timeout_ticks": COUNT, "realtime_ratio": POSITIVE}
 # UDS DTCs are 3 bytes (ISO 14229-1); a J1939 SPN has 19 bits and an FMI 5 (DM1)
 DTC = {"description": Text(), "uds": Number(0, hi=0xFFFFFF, whole=True),
        "spn": Number(0, hi=(1 << 19) - 1, whole=True), "fmi": Number(0, hi=31, whole=True),
@@ -224,7 +224,8 @@ def check(cal: dict) -> None:
         _walk(bounds, BOUNDS, "model.bounds")
     n_gears = len(model["ratios"])
     dtc = _section(cal, "dtc")
-    needed = {COMM_DTC: "the ECU sets it on a plant-frame timeout"}
+    needed = {COMM_DTC: "the ECU sets it on a plant-frame timeout",
+              NVM_DTC: "the ECU sets it when no copy of its stored DTC memory is valid"}
     for n, settings in SYSTEMS.items():
         name = f"system{n}"
         sc = _section(cal, name)

@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "virtual (default: python-can's configuration)")
     run.add_argument("-c", "--channel", help="python-can channel, e.g. ws://127.0.0.1:54701/, vcan0")
     run.add_argument("-b", "--bitrate", type=int, help="bitrate for interfaces that set one")
+    run.add_argument("--nvm", type=Path, metavar="FILE",
+                     help="keep the DTC memory in FILE and FILE.2 (redundant copies with a "
+                     "CRC), from run to run; each run begins a new operation cycle")
     run.add_argument("--stop-after-idle", type=float, metavar="S",
                      help="finish after S seconds without frames, counted from the first "
                      "frame (it waits for the plant to start)")
@@ -78,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     from ecu_diag.ecu import Ecu
     from ecu_diag.live import run_live
     from truckbus.bus import BusError, open_bus
+    from ecu_diag.nvm import Nvm
     from ecu_diag.replay import LogError, replay
     from ecu_diag.systems import SystemNotBuilt
     try:
@@ -85,11 +89,14 @@ def main(argv: list[str] | None = None) -> int:
         cal = load_calibration(args.calibration)
         if args.report and not args.report.parent.exists():
             raise LogError(f"{args.report}: folder {args.report.parent} does not exist")
-        diagnoser = com = None
-        if args.core != "python":       # the C core's Com and system, built for this calibration
+        nvm = Nvm(args.nvm) if getattr(args, "nvm", None) else None
+        if args.core == "python":
+            ecu = Ecu(db, cal, args.system, nvm=nvm)
+        else:                           # the C core's Com and system, built for this calibration
             from ecu_diag.core import library
-            diagnoser, com = library.diagnoser(args.system, cal, args.core), library.com(cal, args.core)
-        ecu = Ecu(db, cal, args.system, diagnoser=diagnoser, com=com)
+            ecu = library.ecu(db, cal, args.system, args.core, nvm=nvm)
+        if nvm is not None:
+            _print_nvm(ecu.nvm_report)
         if args.command == "run":
             bus = open_bus(args.interface, args.channel, args.bitrate)
             print(f"ecu-diag: system {args.system} on {args.interface or 'default'} "
@@ -111,6 +118,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _print_nvm(n: dict) -> None:
+    if n["loaded_from"]:
+        print(f"ecu-diag: NVM {n['file']}: {n['stored_dtcs']} stored DTCs, from "
+              f"{n['loaded_from']}", file=sys.stderr)
+    elif not n["problem"]:
+        print(f"ecu-diag: NVM {n['file']}: none yet, the memory starts empty", file=sys.stderr)
+    if n["problem"]:
+        print(f"ecu-diag: NVM {n['file']}: {n['problem']}" + (
+            "; no copy is valid: the memory starts empty and DTC P062F is set"
+            if n["integrity_failed"] else "; the next write repairs it"), file=sys.stderr)
+    if n["unknown_dtcs"]:
+        print(f"ecu-diag: NVM {n['file']}: left out DTCs this calibration does not have: "
+              f"{', '.join(n['unknown_dtcs'])}", file=sys.stderr)
+
+
 def _print(r: dict) -> None:
     h = r["health"]
     print(f"ecu-diag: system {r['system']} ({r['core']} core), {r['ticks']} ticks "
@@ -123,6 +145,10 @@ def _print(r: dict) -> None:
         print(f"  DTC {d['uds']} ({d['description']}): status {d['status']}, {ev}")
     if not r["dtcs"]:
         print("  no DTC")
+    if "nvm" in r:
+        n = r["nvm"]
+        print(f"  NVM {n['file']}: {n['writes']} writes" + (
+            f", {n['write_errors']} failed ({n['last_write_error']})" if n["write_errors"] else ""))
     if "replay" in r:
         c = r["replay"]
         verdict = {True: "equal", False: "DIFFERENT", None: "nothing to compare"}[c["equal"]]

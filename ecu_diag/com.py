@@ -82,6 +82,10 @@ class Com:
             return []                                  # ECU or tester traffic
         return self.accept(self.checker.check(frame))
 
+    def receive_frames(self, frames: list) -> list[Tick]:
+        """Take frames in the order they came; return the ticks they complete."""
+        return [tick for frame in frames for tick in self.receive(frame)]
+
     def accept(self, checked: Checked) -> list[Tick]:
         """Take one checked frame (refused or accepted); return the ticks it completes."""
         if checked.refusal:

@@ -35,6 +35,22 @@ class Watchdog:
         return (t1 - t0) * self.dt <= self.ratio * (w1 - w0)
 
 
+BURST = 32          # frames taken off the bus at most before they are handled
+
+
+def receive_burst(bus: can.BusABC, timeout: float) -> list[can.Message]:
+    """The next frame, waited for up to ``timeout`` s, and those already behind it (at
+    most BURST in all), as a CAN driver's receive FIFO holds them: handed on together,
+    they cost the C core one call. Empty after a timeout."""
+    msg = bus.recv(timeout=timeout)
+    if msg is None:
+        return []
+    burst = [msg]
+    while len(burst) < BURST and (msg := bus.recv(timeout=0.0)) is not None:
+        burst.append(msg)
+    return burst
+
+
 def run_live(ecu: Ecu, bus: can.BusABC, stop_after_idle: float | None,
              calibration: dict, source: str) -> dict:
     stop = threading.Event()
@@ -47,11 +63,11 @@ def run_live(ecu: Ecu, bus: can.BusABC, stop_after_idle: float | None,
     last_frame = None                    # the idle time counts from the first frame
     try:
         while not stop.is_set():
-            msg = bus.recv(timeout=0.005)
+            burst = receive_burst(bus, 0.005)
             now = time.perf_counter()
-            if msg is not None:
+            if burst:
                 last_frame = now
-                for out in ecu.on_frame(msg):
+                for out in ecu.on_frames(burst):
                     bus.send(out)
                 dog.saw(now, ecu.last_tick)
                 continue

@@ -1,5 +1,5 @@
-"""The batch codec packs every frame of a run bit for bit as cantools does through the
-Encoder, and unpacks every frame to the values (and Python types) Checker.check gives;
+"""The batch codec, and the Packer frame by frame, pack every frame of a run bit for bit
+as cantools does through the Encoder, and unpacks every frame to the values (and Python types) Checker.check gives;
 run_shared's rows are those of a run over the python-can virtual bus."""
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ from bench.loop import run_loop, run_shared
 from plant_sim.publisher import Publisher
 from plant_sim.scenario import build
 from plant_sim.simulator import Simulator, with_noise
-from truckbus.batch import BatchCodec, BatchCodecError
+from truckbus.batch import BatchCodec
+from truckbus.packer import LayoutError
 from truckbus.codec import Checker, Encoder
 from truckbus.dbc import ECU, PLANT, load_database, messages_from
+from truckbus.packer import Packer
 
 DB = load_database()
 # a sensor offset that drives U_em past its range (saturation) and a noisy truck
@@ -40,12 +42,19 @@ def run(request):
 
 
 def test_every_frame_of_a_run_is_packed_bit_for_bit_as_cantools_packs_it(run):
+    """By the batch codec, and frame by frame by the Packer."""
     frames, arrays = run
+    packer = Packer(messages_from(DB, PLANT))
     for j, (m, data) in enumerate(arrays):
         assert data.shape == (len(frames), m.length)
+        values, _, _ = BatchCodec(m).decode(data)
         for k, tick in enumerate(frames):
             assert tick[j].arbitration_id == m.frame_id
             assert bytes(data[k]) == bytes(tick[j].data), (m.name, k)
+            if k % 7 == 0:
+                one = {name: v[k] for name, v in values.items()}
+                assert bytes(packer.encode(m, one, one["alive_counter"]).data) == \
+                    bytes(tick[j].data), (m.name, k)
 
 
 def test_the_saturating_run_does_saturate():
@@ -86,6 +95,9 @@ def test_random_values_pack_as_cantools_packs_them(data):
     ref = Encoder([m]).encode(m, values, counter)
     got = BatchCodec(m).encode({k: np.array([v]) for k, v in values.items()}, np.array([counter]))
     assert bytes(got[0]) == bytes(ref.data)
+    one = Packer([m]).encode(m, values, counter)
+    assert (one.arbitration_id, one.is_extended_id, bytes(one.data)) == \
+        (ref.arbitration_id, ref.is_extended_id, bytes(ref.data))
     dec, crc_ok, in_range = BatchCodec(m).decode(got)
     assert crc_ok[0] and in_range[0]
     assert {k: v[0] for k, v in dec.items()} == m.decode(bytes(ref.data), decode_choices=False)
@@ -104,8 +116,10 @@ def test_a_message_it_cannot_pack_is_refused_by_name():
     import cantools
     db = cantools.database.load_string(
         'VERSION ""\nBS_:\nBU_: A\nBO_ 1 BIG: 8 A\n SG_ x : 7|16@0+ (1,0) [0|100] "" A\n', "dbc")
-    with pytest.raises(BatchCodecError, match=r"BIG\.x"):
+    with pytest.raises(LayoutError, match=r"BIG\.x"):
         BatchCodec(db.messages[0])
+    with pytest.raises(LayoutError, match=r"BIG\.x"):
+        Packer(db.messages)
 
 
 def test_systems_sharing_a_run_give_what_each_gives_over_the_virtual_bus():
@@ -149,8 +163,10 @@ def test_a_value_that_is_not_a_number_is_refused_as_cantools_refuses_it():
     values["w_ice"] = np.array([1.0, np.nan, 2.0])
     with pytest.raises(ValueError):
         Encoder([m]).encode(m, {k: v[1] for k, v in values.items()}, 0)
-    with pytest.raises(BatchCodecError, match=r"PLANT_SPEED_A\.w_ice: nan at frame 1"):
+    with pytest.raises(LayoutError, match=r"PLANT_SPEED_A\.w_ice: nan at frame 1"):
         BatchCodec(m).encode(values, np.arange(3))
+    with pytest.raises(ValueError):
+        Packer([m]).encode(m, {k: v[1] for k, v in values.items()}, 0)
 
 
 COM_STATE = ("values", "ticks", "last_seen", "_timed_out", "_last_tick", "_last_counter",

@@ -1,6 +1,6 @@
 """ECU Com in C (src/com.c through binding.CCom) against ecu_diag.com.Com, frame by frame:
 every frame completes the same ticks in both, and the refusal counters, timeouts, outages
-and tick counts agree. On a short plant run's frames as the plant sends them, and with
+and tick counts agree; so do the C's ticks of the same frames handed on in bursts. On a short plant run's frames as the plant sends them, and with
 frames dropped (a message past the timeout, a whole outage, the tick-carrying frame, a
 start mid-tick), corrupted (CRC, DLC, alive counter, ranges, unknown ids, ECU traffic,
 remote and error frames), reordered within a tick, across a plant restart and the 2^20
@@ -15,11 +15,9 @@ ranges on the raw integers, so they refuse exactly the frames the Python refuses
 from __future__ import annotations
 
 import functools
-import os
+import itertools
 import random
 import struct
-import subprocess
-from pathlib import Path
 
 import can
 import cantools
@@ -36,7 +34,6 @@ from plant_sim.simulator import Simulator
 from truckbus.dbc import ECU, PLANT, DbcError, load_database, messages_from
 from truckbus.e2e import crc_byte_index, frame_crc
 
-ROOT = Path(__file__).parent.parent
 DB = load_database()
 TIMEOUT = load_calibration()["com"]["timeout_ticks"]
 PLANT_MESSAGES = messages_from(DB, PLANT)
@@ -44,15 +41,6 @@ ECU_MESSAGES = messages_from(DB, ECU)
 DBC_IDS = {m.frame_id for m in DB.messages}
 RUN = {"cycle": "ftp75", "duration_s": 20.0, "seed": 4}          # 1601 ticks
 FLOAT_RTOL = 2.0 ** -23                     # two roundings to float: the scale and the product
-
-
-@pytest.fixture(scope="module")
-def cores() -> dict[str, Core]:
-    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
-    p = subprocess.run(["make", "--no-print-directory", "-s", "core"], cwd=ROOT, env=env,
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stdout + p.stderr
-    return {n: Core(n) for n in ("double", "float")}
 
 
 @functools.cache
@@ -136,8 +124,8 @@ def same_ticks(numeric: str, c: list, p: list, where: str) -> None:
 
 
 def run_both(core: Core, frames, timeout: int = TIMEOUT) -> tuple[Com, list]:
-    """Both Coms over the frames, frame by frame and at the flush; the Python's Com and its
-    ticks."""
+    """Both Coms over the frames, frame by frame and at the flush, and the C's also in
+    bursts; the Python's Com and its ticks."""
     py, c = Com(DB, timeout), core.com(timeout)
     ticks = []
     for i, f in enumerate(frames):
@@ -148,6 +136,18 @@ def run_both(core: Core, frames, timeout: int = TIMEOUT) -> tuple[Com, list]:
     same_ticks(core.numeric, c.flush(), got, "flush")
     ticks += got
     assert (c.refused, c.timeouts, c.outages, c.ticks) == (
+        py.refused, py.timeouts, py.outages, py.ticks)
+    # the same frames in bursts of 1 to 40 (more than a call of the C takes), as
+    # ecu-diag run hands them on: the same ticks and counters
+    burst, in_bursts, i = core.com(timeout), [], 0
+    for n in itertools.cycle([1, 6, 40, 3, 13, 7]):
+        if i >= len(frames):
+            break
+        in_bursts += burst.receive_frames(frames[i:i + n])
+        i += n
+    in_bursts += burst.flush()
+    same_ticks(core.numeric, in_bursts, ticks, "in bursts")
+    assert (burst.refused, burst.timeouts, burst.outages, burst.ticks) == (
         py.refused, py.timeouts, py.outages, py.ticks)
     return py, ticks
 

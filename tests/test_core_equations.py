@@ -7,22 +7,17 @@ Validity exactly."""
 from __future__ import annotations
 
 import math
-import os
 import struct
-import subprocess
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings, target, strategies as st
 
 from ecu_diag import equations, truck_model
 from ecu_diag.calibration import load_calibration
-from ecu_diag.core.binding import Core
 from ecu_diag.driveline import Driveline, ResidualFilter, Validity
 from ecu_diag.isolation import candidates
 from truckbus import e2e
 
-ROOT = Path(__file__).parent.parent
 CAL = load_calibration()
 MODEL = CAL["model"]
 DOUBLE_RTOL = 1e-12
@@ -60,15 +55,6 @@ FLOAT_TOL = {
     "road_bound": (6e-7, None),                 # 2.9e-7 of the force before m g C_r
     "residual_filter": (2e-6, None),            # 6.4e-7 of alpha a |w| + |b|, 50 ticks
 }
-
-
-@pytest.fixture(scope="module")
-def cores() -> dict[str, Core]:
-    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
-    p = subprocess.run(["make", "--no-print-directory", "-s", "core"], cwd=ROOT, env=env,
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stdout + p.stderr
-    return {n: Core(n) for n in ("double", "float")}
 
 
 def f32(x: float) -> float:

@@ -177,9 +177,14 @@ def test_frames_py_writes_the_format_of_frame_file_h(tmp_path):
     define = dict(re.findall(r"#define (FRAME_\w+) (.+)", header))
     assert define["FRAME_FILE_MAGIC"] == '"CANFRM1\\n"' and frames.MAGIC == b"CANFRM1\n"
     assert int(define["FRAME_FILE_MAGIC_SIZE"]) == len(frames.MAGIC)
-    assert int(define["FRAME_RECORD_SIZE"]) == frames.RECORD.size
-    assert int(define["FRAME_FLAG_EXTENDED"].rstrip("u"), 16) == frames.FLAG_EXTENDED
-    assert int(define["FRAME_FLAG_REMOTE"].rstrip("u"), 16) == frames.FLAG_REMOTE
+    com_h = (ROOT / "ecu_diag/core/include/com.h").read_text()
+    record = dict(re.findall(r"#define (COM_RECORD_\w+) (.+)", com_h))
+    assert define["FRAME_RECORD_SIZE"] == "COM_RECORD_SIZE"
+    assert int(record["COM_RECORD_SIZE"]) == frames.RECORD.size
+    assert int(record["COM_RECORD_DATA"]) == 8 and frames.RECORD.format.endswith("8s")
+    assert int(record["COM_RECORD_EXTENDED"].rstrip("u"), 16) == frames.FLAG_EXTENDED
+    assert int(record["COM_RECORD_REMOTE"].rstrip("u"), 16) == frames.FLAG_REMOTE
+    assert int(record["COM_RECORD_ERROR"].rstrip("u"), 16) == frames.FLAG_ERROR
     assert int(define["FRAME_FILE_MAX_RECORDS"].rstrip("L")) == frames.MAX_RECORDS
     sent = [can.Message(arbitration_id=0x0CFF1003, is_extended_id=True, data=bytes(range(8))),
             can.Message(arbitration_id=0x123, is_extended_id=False, data=b"\x01\x02\x03"),

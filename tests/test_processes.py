@@ -166,6 +166,45 @@ def test_restarted_ecu_resumes_on_the_next_tick(tmp_path):
     assert all(r["health"][k] == 0 for k in ("bad_dlc", "bad_crc", "bad_counter", "timeouts"))
 
 
+def _stored(nvm) -> dict:
+    from ecu_diag.nvm import Nvm
+    loaded = Nvm(nvm).load()
+    return (loaded.payload or {}).get("dtcs", {})
+
+
+def test_an_ecu_killed_by_sigkill_keeps_its_confirmed_dtc_in_the_nvm(tmp_path):
+    """kill -9 in the middle of a fault run, once the DTC is confirmed: the ECU restarted
+    on the same file begins a new cycle with it (and counts the fault's next occurrence)."""
+    from ecu_diag.dem import CONFIRMED, TEST_FAILED
+    nvm = tmp_path / "dtc.nvm"
+    (tmp_path / "ramp.csv").write_text("time_s,speed_kmh\n0,0\n2,0\n10,50\n60,50\n")
+    scenario = tmp_path / "pe.toml"        # System 1 confirms f_pe at 4.2 s of this run
+    scenario.write_text(f'cycle = "{tmp_path / "ramp.csv"}"\nduration_s = 12\nseed = 5\n'
+                        '[[faults]]\nname = "f_pe"\nstart_s = 3.0\nmagnitude = 0.5\n')
+    with ClosedLoop(tmp_path, system=1) as loop:
+        loop.start_hub()
+        first = loop.start_ecu(tmp_path / "ecu1.json", idle_s=30, extra=("--nvm", str(nvm)))
+        time.sleep(0.5)
+        plant = loop.run_plant([str(scenario), "--realtime", "--quiet"], tmp_path / "plant.json")
+        deadline = time.monotonic() + 12.0
+        while not _stored(nvm).get("f_pe", {}).get("status", 0) & CONFIRMED:
+            if time.monotonic() > deadline:
+                pytest.fail("f_pe was not confirmed in the NVM within 12 s")
+            time.sleep(0.1)
+        first.kill()                                   # SIGKILL: no report, no clean-up
+        first.wait()
+        assert not (tmp_path / "ecu1.json").exists()
+        second = loop.start_ecu(tmp_path / "ecu2.json", idle_s=1.0, extra=("--nvm", str(nvm)))
+        assert _wait(plant, 40) == 0
+        assert _wait(second, 30) == 0
+    r = json.loads((tmp_path / "ecu2.json").read_text())
+    assert r["nvm"]["loaded_from"] == str(nvm) and not r["nvm"]["integrity_failed"]
+    (pe,) = [d for d in r["dtcs"] if d["name"] == "f_pe"]
+    assert int(pe["status"], 16) & CONFIRMED and pe["occurrences"] == 2   # stored 1, then again
+    assert _stored(nvm)["f_pe"]["occurrences"] == 2
+    assert not _stored(nvm)["f_pe"]["status"] & TEST_FAILED           # not a stored bit
+
+
 def test_closed_loop_stops_every_process_when_the_plant_fails(tmp_path):
     p = subprocess.run([sys.executable, "-m", "bench.closed_loop", "--out", str(tmp_path),
                         "--", "--cycle", "nonexistent"], capture_output=True, text=True,

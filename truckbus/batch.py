@@ -15,12 +15,9 @@ import numpy as np
 
 from truckbus.codec import _raw_limits
 from truckbus.e2e import CRC8_TABLE, crc_byte_index
+from truckbus.packer import LayoutError, check_codable
 
 _CRC_TABLE = np.array(CRC8_TABLE, dtype=np.uint8)
-
-
-class BatchCodecError(ValueError):
-    """A message has a signal the batch codec does not handle; names it."""
 
 
 def _integer(conversion) -> bool:
@@ -33,12 +30,7 @@ class BatchCodec:
     """Pack and unpack one message over n frames: values are arrays of length n."""
 
     def __init__(self, message):
-        if message.is_multiplexed() or message.length > 8:
-            raise BatchCodecError(f"{message.name}: multiplexed or longer than 8 bytes")
-        for s in message.signals:
-            if s.byte_order != "little_endian" or s.conversion.is_float or s.conversion.choices:
-                raise BatchCodecError(f"{message.name}.{s.name}: only little-endian integer "
-                                      "signals without value tables are batch-coded")
+        check_codable(message)
         self.message = message
         self.signals = list(message.signals)
         self.crc_at = crc_byte_index(message)
@@ -66,7 +58,7 @@ class BatchCodec:
                 x = np.asarray(values[s.name], dtype=float)
                 if not np.isfinite(x).all():          # cantools refuses them too
                     i = int(np.flatnonzero(~np.isfinite(x))[0])
-                    raise BatchCodecError(f"{self.message.name}.{s.name}: {x[i]} at frame {i} "
+                    raise LayoutError(f"{self.message.name}.{s.name}: {x[i]} at frame {i} "
                                           "is not a number a frame can carry")
                 x = np.clip(x, lo, hi)                # the sensor saturates
                 c = s.conversion

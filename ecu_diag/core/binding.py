@@ -14,16 +14,18 @@ src/diagnosis.c), so a test holds the two side by side.
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Mapping
 from pathlib import Path
 
 from ecu_diag.calibration import load_calibration
 from ecu_diag.com import Tick
 from ecu_diag.core.calibration_c import build
 from ecu_diag.core.cstruct import Struct, ctypes_type
+from ecu_diag.core.frames import received
 from ecu_diag.core.generate import com_layout
 from ecu_diag.diagnoser import Outputs
 from truckbus.codec import REFUSALS
-from truckbus.dbc import load_database
+from truckbus.dbc import ECU, load_database, messages_from
 
 LIBRARIES = Path(__file__).resolve().parents[2] / "out" / "core"
 REALS = {"double": ctypes.c_double, "float": ctypes.c_float}
@@ -77,6 +79,7 @@ class Core:
         self.diag_report_t = ctypes.CFUNCTYPE(None, ctypes.c_void_p,
                                               ctypes.POINTER(self.diag_outputs_t))
         cal_p, system_p = (ctypes.POINTER(self.types[n]) for n in ("core_calibration_t", "core_system_t"))
+        data8 = ctypes.POINTER(u8)
         dstate_p, filter_p, res_p, out_p, s1_p, s2_p, s3_p = (ctypes.POINTER(t) for t in (
             self.diag_state_t, self.diag_filter_t, self.diag_residuals_t, self.diag_outputs_t,
             self.system1_state_t, self.system2_state_t, self.system3_state_t))
@@ -102,9 +105,12 @@ class Core:
             "eq_residual_filter_step": (real, [rf, ctypes.POINTER(real)] + [real] * 3),
             "dyn_validity_step": (ValidityOut, [val, i32, ctypes.c_bool]),
             "com_init": (None, [com_p, i32]),
-            "com_receive": (i32, [com_p, u32, ctypes.c_bool, ctypes.c_bool, ctypes.POINTER(u8),
-                                  u8, tick_p]),
+            "com_receive_records": (i32, [com_p, ctypes.c_char_p, i32, tick_p]),
             "com_flush": (i32, [com_p, tick_p]),
+            "com_tx_test_status": (ctypes.c_bool, [i32, out_p, u8, data8]),
+            "com_tx_candidates": (ctypes.c_bool, [out_p, i32, ctypes.c_int64, u8, data8]),
+            "com_tx_health": (ctypes.c_bool, [i32, com_p, u8, data8]),
+            "com_tx_message_name": (text, [i32]),
             "com_value_name": (text, [i32]),
             "com_message_name": (text, [i32]),
             "com_refusal_name": (text, [i32]),
@@ -144,6 +150,10 @@ class Core:
         self.com_messages = _names(lib.com_message_name)
         self.com_values = _names(lib.com_value_name)
         self.com_refusals = _names(lib.com_refusal_name)
+        self.com_index = {name: k for k, name in enumerate(self.com_values)}
+        self.tx_messages = _names(lib.com_tx_message_name)     # the ECU's, COM_TX_... order
+        if self.tx_messages != [m.name for m in messages_from(db, ECU)]:
+            raise CoreNotBuilt(f"{path}: built from other generated files; run make core")
         if (self.com_messages != [m.name for m in messages] or self.com_values != values
                 or self.com_refusals != list(REFUSALS)):
             raise CoreNotBuilt(f"{path}: built from other generated files; run make core")
@@ -289,6 +299,36 @@ def _com_types(real, n_messages: int, n_values: int, n_signals: int) -> tuple[ty
     return ComTick, ComState
 
 
+BURST = 32      # frames handed to the C Com in one call
+
+
+def _packed(ok: bool, data, message: str) -> bytes:
+    """The bytes src/com_tx.c packed, or why it packed none."""
+    if not ok:
+        raise ValueError(f"{message}: a value that is not a number cannot be packed")
+    return bytes(data)
+
+
+class CValues(Mapping):
+    """A C tick's values by name, as a read-only mapping over a copy of its real_t array
+    (equal to the Python Com's dict); a C system of the same library steps on the array
+    itself."""
+
+    __slots__ = ("array", "index")
+
+    def __init__(self, array, index: dict[str, int]):
+        self.array, self.index = array, index
+
+    def __getitem__(self, name: str) -> float:
+        return self.array[self.index[name]]
+
+    def __iter__(self):
+        return iter(self.index)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
 class CCom:
     """ecu_diag.com.Com's receive and flush over src/com.c: the same Tick objects (values
     as floats of the library's real_t, equal to the Python's ints and floats in double),
@@ -298,31 +338,56 @@ class CCom:
         self.lib = core.lib
         self.names = core.com_messages
         self.all_messages = (1 << len(self.names)) - 1
-        self._values = core.com_values
+        self._index = core.com_index
+        self._array = core.real * len(self._index)
+        self._sets: dict[int, frozenset[str]] = {}     # message names of each bitmask
         self.state = core.com_t()
         self._ref = ctypes.byref(self.state)
-        self._out = (core.com_tick_t * 2)()
+        self._out = (core.com_tick_t * (2 * BURST))()
         self.lib.com_init(self._ref, timeout_ticks)
         self.timeout_ticks = timeout_ticks
+        self._tx = core.tx_messages
+        self._data = (ctypes.c_uint8 * 8)()
+
+    def _names_of(self, mask: int) -> frozenset[str]:
+        if mask not in self._sets:
+            self._sets[mask] = frozenset(m for k, m in enumerate(self.names) if mask >> k & 1)
+        return self._sets[mask]
 
     def _ticks(self, n: int) -> list[Tick]:
         out = []
         for t in self._out[:n]:
-            fresh = frozenset(m for k, m in enumerate(self.names) if t.fresh >> k & 1)
-            timed_out = frozenset(m for k, m in enumerate(self.names) if t.timed_out >> k & 1)
-            out.append(Tick(t.tick, dict(zip(self._values, t.values)), fresh, timed_out,
+            out.append(Tick(t.tick, CValues(self._array.from_buffer_copy(t.values), self._index),
+                            self._names_of(t.fresh), self._names_of(t.timed_out),
                             self.all_messages & ~t.timed_out,
                             t.outage_from if t.has_outage_from else None))
         return out
 
     def receive(self, frame) -> list[Tick]:
         """Take one frame (a python-can Message); return the ticks it completes."""
-        data = bytes(frame.data)
-        buf = (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data.ljust(1, b"\0"))
-        n = self.lib.com_receive(self._ref, frame.arbitration_id, frame.is_extended_id,
-                                 frame.is_remote_frame or frame.is_error_frame, buf,
-                                 min(len(data), 255), self._out)
-        return self._ticks(n)
+        return self.receive_frames([frame])
+
+    def receive_frames(self, frames: list) -> list[Tick]:
+        """Take frames in the order they came, BURST at a time in one call of the C;
+        return the ticks they complete."""
+        ticks = []
+        for i in range(0, len(frames), BURST):
+            burst = frames[i:i + BURST]
+            n = self.lib.com_receive_records(self._ref, b"".join(map(received, burst)),
+                                             len(burst), self._out)
+            if n:
+                ticks += self._ticks(n)
+        return ticks
+
+    def packers(self) -> dict:
+        """The health frames, packed by src/com_tx.c from this Com's counters, for
+        ecu.Ecu's ``packed``: by message name, f(counter, tick) -> the frame's bytes."""
+        out = {}
+        for name in ("ECU_HEALTH_1", "ECU_HEALTH_2"):
+            k = self._tx.index(name)
+            out[name] = lambda counter, tick, k=k, name=name: _packed(
+                self.lib.com_tx_health(k, self._ref, counter, self._data), self._data, name)
+        return out
 
     def flush(self) -> list[Tick]:
         """Hand on a tick still being assembled (at the end of a run)."""
@@ -437,6 +502,7 @@ class CSystem:
         self._c_out = core.diag_outputs_t()
         self._refs = (self.cal, ctypes.byref(self._c_out))
         self._out = Outputs([self._c_out.tests[k] for k in range(self.n_tests)])
+        self._data = (ctypes.c_uint8 * 8)()
         self.reports = 0                         # calls of the reporting function
         self._user_report = report
         self._report = core.diag_report_t(self._on_report)
@@ -451,14 +517,34 @@ class CSystem:
         if self._user_report is not None:
             self._user_report(self._outputs())
 
+    def packers(self) -> dict:
+        """The status and candidates frames, packed by src/com_tx.c from the outputs of
+        the last step, for ecu.Ecu's ``packed``: by message name, f(counter, tick) -> the
+        frame's bytes (the Python's Packer's, byte for byte)."""
+        lib, out, data, names = self.lib, ctypes.byref(self._c_out), self._data, self.core.tx_messages
+        packers = {}
+        for k, name in enumerate(names):
+            if name.startswith("ECU_TEST_STATUS_"):
+                packers[name] = lambda counter, tick, k=k, name=name: _packed(
+                    lib.com_tx_test_status(k, out, counter, data), data, name)
+        packers["ECU_CANDIDATES"] = lambda counter, tick: _packed(
+            lib.com_tx_candidates(out, self.number, tick, counter, data), data, "ECU_CANDIDATES")
+        return packers
+
     def init_state(self):
         state = self._state_t()
         self._init(ctypes.byref(state))
         return state
 
-    def step(self, state, x: dict[str, float], usable: int) -> Outputs:
-        self._values[:] = [x[name] for name in self._names]
-        self._step(self._refs[0], ctypes.byref(state), self._values, usable, self._refs[1],
+    def step(self, state, x: Mapping[str, float], usable: int) -> Outputs:
+        """One tick on ``x``: a Python Com's dict, or a CValues of this library's Com,
+        whose array the C reads as it is."""
+        if isinstance(x, CValues) and x.index is self.core.com_index:
+            values = x.array
+        else:
+            values = self._values
+            values[:] = [x[name] for name in self._names]
+        self._step(self._refs[0], ctypes.byref(state), values, usable, self._refs[1],
                    self._report, None)
         return self._outputs()
 

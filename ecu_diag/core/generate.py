@@ -48,7 +48,8 @@ from ecu_diag.com import TICK_MOD
 from ecu_diag.core import cstruct
 from ecu_diag.core.calibration_c import build
 from truckbus import e2e
-from truckbus.dbc import DEFAULT_DBC, PLANT, DbcError, load_database, messages_from
+from truckbus.codec import _raw_limits
+from truckbus.dbc import DEFAULT_DBC, ECU, PLANT, DbcError, load_database, messages_from
 
 GENERATED = Path(__file__).resolve().parent / "generated"
 COMMAND = "python -m ecu_diag.core.generate"
@@ -257,6 +258,93 @@ def com(db, codec_header: str) -> dict[str, str]:
             "com_plant_table.h": table}
 
 
+TEST_SIGNAL = re.compile(r"test(\d+)_(valid|alarm|T_over_J)")
+_TX_PROTOCOL = ("crc", "alive_counter")
+
+
+def _field_type(codec_header: str, struct: str, field: str) -> str:
+    """The C type the codec gives a signal's member of its message's struct."""
+    body = re.search(rf"struct {struct} {{(.*?)\n}};", codec_header, re.S)
+    found = body and re.search(rf"^\s+(u?int\d+_t) {field};$", body.group(1), re.M)
+    assert found, f"{struct}.{field}: not in the codec's header"
+    return found.group(1)
+
+
+def com_tx(db, codec_header: str) -> dict[str, str]:
+    """com_ecu.h (the ECU's messages and the positions of their values) and com_ecu_table.h
+    (their packer over the codec's ``pack``, for src/com_tx.c only), as truckbus.packer
+    packs them."""
+    messages = messages_from(db, ECU)
+    if not 1 <= len(messages) <= 32:
+        raise DbcError(f"{len(messages)} {ECU} messages: the ECU's table holds 1 to 32")
+    db_name = "truck"
+    tests: dict[int, dict[str, tuple[int, int]]] = {}
+    public = [f"#define COM_TX_N_MESSAGES {len(messages)}", "",
+              "/* message k, in truckbus.dbc.messages_from(db, ECU)'s order */"]
+    public += [f"#define COM_TX_{m.name.upper()} {k}" for k, m in enumerate(messages)]
+    public += ["", "/* value j of a message: its signals but crc and alive_counter, in DBC order */"]
+    cases, most = [], 1
+    for k, m in enumerate(messages):
+        names = [sig.name for sig in m.signals]
+        if "alive_counter" not in names or "crc" not in names or m.length > 8:
+            raise DbcError(f"{m.name}: an {ECU} message carries crc and alive_counter in at "
+                           "most 8 bytes")
+        _whole(m, "alive_counter")
+        kept = [sig for sig in m.signals if sig.name not in _TX_PROTOCOL]
+        most = max(most, len(kept))
+        snake = camel_to_snake_case(m.name)
+        struct = f"{db_name}_{snake}_t"
+        cases += [f"    case COM_TX_{m.name.upper()}: {{", f"        struct {struct} m;",
+                  "        m.crc = 0u;", "        m.alive_counter = (uint8_t)(counter & 0x0Fu);"]
+        for j, sig in enumerate(kept):
+            public.append(f"#define COM_TX_V_{m.name.upper()}_{sig.name.upper()} {j}")
+            if sig.scale <= 0:
+                raise DbcError(f"{m.name}.{sig.name}: a scale of {sig.scale}; the ECU packs "
+                               "positive scales only")
+            if (found := TEST_SIGNAL.fullmatch(sig.name)):
+                tests.setdefault(int(found.group(1)), {})[found.group(2)] = (k, j)
+            lo, hi = _raw_limits(sig)
+            field = camel_to_snake_case(sig.name)
+            ctype = _field_type(codec_header, struct, field)
+            cases.append(f"        m.{field} = ({ctype})tx_raw(values[{j}], {float(lo)!r}, "
+                         f"{float(hi)!r}, {float(sig.conversion.offset)!r}, "
+                         f"{float(sig.conversion.scale)!r});")
+        cases += [f"        (void){db_name}_{snake}_pack(data, &m, {m.length}u);",
+                  f"        data[{e2e.crc_byte_index(m)}] = e2e_frame_crc(data, {m.length}u, "
+                  f"{e2e.crc_byte_index(m)}u);", "        return true;", "    }"]
+    numbers = sorted(tests)
+    if numbers != list(range(1, len(numbers) + 1)) or any(len(t) != 3 or len({mk for mk, _ in t.values()}) != 1
+                                                         for t in tests.values()):
+        raise DbcError(f"the {ECU} messages' test<k>_valid, _alarm and _T_over_J signals: "
+                       "each test needs all three in one message, for k = 1, 2, ...")
+    public[1:1] = [f"#define COM_TX_MAX_VALUES {most}", f"#define COM_TX_N_TESTS {len(numbers)}"]
+    origin = (f"/* {_BY}\n * From dbc/truck.dbc through cantools' database objects: the ECU's"
+              f" messages as its Com\n * sends them, in truckbus.dbc.messages_from(db, ECU)'s order")
+    rows = [f"    {{COM_TX_{messages[tests[n]['valid'][0]].name.upper()}, {tests[n]['valid'][1]}, "
+            f"{tests[n]['alarm'][1]}, {tests[n]['T_over_J'][1]}}}," for n in numbers]
+    table = (origin + ".\n * For src/com_tx.c only: the messages' names, where each test's"
+             " signals are, and\n * the packer over the codec. */\n"
+             "#ifndef COM_ECU_TABLE_H\n#define COM_ECU_TABLE_H\n\n"
+             "#include <stdbool.h>\n#include <stdint.h>\n\n"
+             "#include \"com_ecu.h\"\n#include \"e2e.h\"\n#include \"truck.h\"\n\n"
+             "static const char *const COM_TX_NAMES[COM_TX_N_MESSAGES] = {\n"
+             + "\n".join(f"    \"{m.name}\"," for m in messages) + "\n};\n\n"
+             "/* test k + 1: its message, and the positions of its valid, alarm and T_over_J */\n"
+             "typedef struct {\n    int32_t message;\n    uint8_t valid;\n    uint8_t alarm;\n"
+             "    uint8_t t_over_j;\n} com_tx_test_t;\n\n"
+             "static const com_tx_test_t COM_TX_TESTS[COM_TX_N_TESTS] = {\n"
+             + "\n".join(rows) + "\n};\n\n"
+             "/* The frame of message (its length in bytes at data) with values[] (value j of"
+             " com_ecu.h)\n * and counter: each raw value tx_raw's (src/com_tx.c), packed by"
+             " the codec, the CRC-8\n * over the other bytes; false for an unknown message. */\n"
+             "static bool com_tx_pack(int32_t message, const double *values, uint8_t counter,"
+             " uint8_t *data)\n{\n    switch (message) {\n" + "\n".join(cases) + "\n"
+             "    default:\n        return false;\n    }\n}\n\n#endif\n")
+    return {"com_ecu.h": (origin + ". */\n#ifndef COM_ECU_H\n#define COM_ECU_H\n\n"
+                          + "\n".join(public) + "\n\n#endif\n"),
+            "com_ecu_table.h": table}
+
+
 def render(calibration_path: Path | dict | None = None, dbc_path: Path = DEFAULT_DBC
            ) -> dict[str, str]:
     """Every generated file's name and text, for a calibration file (None: the shipped
@@ -266,7 +354,7 @@ def render(calibration_path: Path | dict | None = None, dbc_path: Path = DEFAULT
     db = load_database(dbc_path)
     truck = codec(dbc_path)
     return {**truck, **calibration(cal, db), "e2e_crc8_table.h": crc_table(),
-            **com(db, truck["truck.h"])}
+            **com(db, truck["truck.h"]), **com_tx(db, truck["truck.h"])}
 
 
 def _shown(path: Path) -> str:

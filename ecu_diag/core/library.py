@@ -113,3 +113,16 @@ def com(calibration: dict, core: str):
     if core not in NUMERIC:
         raise ValueError(f"core: expected one of {', '.join(CORES)}, got {core!r}")
     return core_for(calibration, NUMERIC[core]).com(calibration["com"]["timeout_ticks"])
+
+
+def ecu(db, calibration: dict, system: int, core: str, nvm=None):
+    """An ecu.Ecu whose Com, diagnosis system and status, candidates and health frames
+    run on ``core``: Com receives and the C core packs (src/com_tx.c) what it holds;
+    the event memory (kept in ``nvm``, an ecu_diag.nvm.Nvm, if given) and DM1 stay in
+    Python. On "python", the Python's own Ecu."""
+    from ecu_diag.ecu import Ecu
+    if core == "python":
+        return Ecu(db, calibration, system, nvm=nvm)
+    c_system, c_com = diagnoser(system, calibration, core), com(calibration, core)
+    return Ecu(db, calibration, system, diagnoser=c_system, com=c_com,
+               packed={**c_system.packers(), **c_com.packers()}, nvm=nvm)

@@ -8,11 +8,9 @@ const core_calibration_t CORE_CALIBRATION = {
     .com = {
         .tick_period = REAL_C(0.0125),
         .timeout_ticks = 3,
-        .status_every_ticks = 8,
-        .health_every_ticks = 80,
         .realtime_ratio = REAL_C(1.5),
     },
-    .n_dtc = 9,
+    .n_dtc = 10,
     .dtc = {
         {
             .name = "lost_communication_plant",
@@ -20,6 +18,14 @@ const core_calibration_t CORE_CALIBRATION = {
             .uds = 12648448,
             .spn = 639,
             .fmi = 9,
+            .confirm_ticks = 0,
+        },
+        {
+            .name = "nvm_integrity",
+            .description = "P062F: internal control module EEPROM error (both copies of the DTC memory corrupt)",
+            .uds = 405248,
+            .spn = 628,
+            .fmi = 12,
             .confirm_ticks = 0,
         },
         {

@@ -10,7 +10,7 @@
 
 #include "core_types.h"
 
-#define CORE_N_DTC 9
+#define CORE_N_DTC 10
 #define CORE_LEN_MODEL_RATIOS 12
 #define CORE_LEN_MODEL_SOC_TABLE 11
 #define CORE_LEN_MODEL_U_OC_TABLE 11
@@ -24,8 +24,6 @@
 typedef struct {
     real_t tick_period;
     int32_t timeout_ticks;
-    int32_t status_every_ticks;
-    int32_t health_every_ticks;
     real_t realtime_ratio;
 } core_com_t;
 

@@ -88,6 +88,22 @@ void com_init(com_t *com, int32_t timeout_ticks);
 int32_t com_receive(com_t *com, uint32_t id, bool extended, bool remote_or_error,
                     const uint8_t *data, uint8_t dlc, com_tick_t out[2]);
 
+/* A received frame as com_receive_records takes it (ecu_diag/core/frames.py's RECORD, the
+ * records of tests/frame_file.h's files), 16 bytes: bytes 0..3 the identifier, little
+ * endian; byte 4 the number of data bytes (more than 8 for a longer frame, whose first 8
+ * alone are held); byte 5 COM_RECORD_* flags; bytes 6..7 zero; bytes 8..15 the data bytes,
+ * zero after the frame's. */
+#define COM_RECORD_SIZE 16
+#define COM_RECORD_DATA 8
+#define COM_RECORD_EXTENDED 0x01u
+#define COM_RECORD_REMOTE 0x02u
+#define COM_RECORD_ERROR 0x04u
+
+/* com_receive of each of n records in turn: a burst of frames, as a CAN driver's receive
+ * FIFO hands them on. Writes the ticks they complete to out, in order, and returns how
+ * many (at most 2 n: out has room for 2 n). */
+int32_t com_receive_records(com_t *com, const uint8_t *records, int32_t n, com_tick_t *out);
+
 /* Com.flush: hand on a tick still being assembled (at the end of a run); returns 0 or 1. */
 int32_t com_flush(com_t *com, com_tick_t *out);
 

@@ -234,6 +234,21 @@ int32_t com_receive(com_t *com, uint32_t id, bool extended, bool remote_or_error
     return accept(com, k, signals, out);
 }
 
+int32_t com_receive_records(com_t *com, const uint8_t *records, int32_t n, com_tick_t *out)
+{
+    int32_t ticks = 0;
+    for (int32_t i = 0; i < n; i++) {
+        const uint8_t *r = records + (size_t)i * COM_RECORD_SIZE;
+        const uint32_t id = (uint32_t)r[0] | ((uint32_t)r[1] << 8) | ((uint32_t)r[2] << 16)
+                            | ((uint32_t)r[3] << 24);
+        const uint8_t flags = r[5];
+        ticks += com_receive(com, id, (flags & COM_RECORD_EXTENDED) != 0u,
+                             (flags & (COM_RECORD_REMOTE | COM_RECORD_ERROR)) != 0u,
+                             r + COM_RECORD_SIZE - COM_RECORD_DATA, r[4], &out[ticks]);
+    }
+    return ticks;
+}
+
 int32_t com_flush(com_t *com, com_tick_t *out)
 {
     return com->assembling ? complete(com, out) : 0;

@@ -185,14 +185,10 @@ static void on_record(void *ctx, long index, const uint8_t *record)
 {
     (void)ctx;
     (void)index;
-    const uint8_t flags = record[5];
-    const uint8_t dlc = record[4] <= FRAME_RECORD_DATA ? record[4] : FRAME_RECORD_DATA;
 #ifdef CORE_COST
     const uint32_t start = COST_NOW();
 #endif
-    const int32_t n = com_receive(&com, le32(record), (flags & FRAME_FLAG_EXTENDED) != 0u,
-                                  (flags & FRAME_FLAG_REMOTE) != 0u,
-                                  record + FRAME_RECORD_SIZE - FRAME_RECORD_DATA, dlc, ticks);
+    const int32_t n = com_receive_records(&com, record, 1, ticks);
 #ifdef CORE_COST
     cost_com += cost_since(start);
 #endif
