@@ -86,7 +86,7 @@ def main() -> None:
         for tx, rx in buses.values():
             tx.shutdown()
             rx.shutdown()
-    target = "p99 <= 200 us" if args.core != "python" else "p99 < 1 ms"
+    target = "p99 ≤ 200 µs" if args.core != "python" else "p99 < 1 ms"
     figures = {core: _figures(tick_us[core], ecu_us[core]) for core in cores}
     ecu = ecus[args.core]
     print(f"ECU system {args.system} ({ecu.diagnoser.n_tests} tests), {len(ticks)} ticks of "
