@@ -11,13 +11,13 @@ the step's p99 on the host <= 5 us.
   these are upper bounds. The state the application keeps for it (the system's, Com's,
   two ticks and the outputs) is read from the image's symbols.
 - Stack: the deepest path of the core's static frames (-fstack-usage,
-  -fcallgraph-info=su) from ``systemN_step`` and from ``com_receive``, the two calls of a
-  tick; the larger is the tick's. Library routines (libgcc's soft double, libm) have no
+  -fcallgraph-info=su) from ``systemN_step`` and from ``com_receive_records``, the two
+  calls of a tick; the larger is the tick's. Library routines (libgcc's soft double, libm) have no
   frame in the graph and are listed, so the figure is a lower bound by theirs; the
   reporting call (a function pointer) is the application's.
 - Instructions: ``core_systemN_cost.elf`` under ``qemu-system-arm -icount shift=0`` (one
   instruction per ns of virtual time) reads SysTick on the 25 MHz core clock around each
-  step and each frame's com_receive: 40 instructions a count. callgrind counts the host
+  step and each frame's com_receive_records: 40 instructions a count. callgrind counts the host
   float build's x86 instructions in ``systemN_step`` less its reporting call (the program's
   printing), as a mean per tick.
 - Time on the host: ``core_systemN_cost_host`` (the float build with -DCORE_COST) reads
@@ -189,7 +189,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         frames = args.frames.resolve() if args.frames else record(Path(tmp))
         frame, calls, dynamic = call_graph()
-        com_stack, com_path, com_ext = deepest("com_receive", frame, calls)
+        com_stack, com_path, com_ext = deepest("com_receive_records", frame, calls)
         rows = []
         for n in (1, 2, 3):
             step_stack, step_path, ext = deepest(f"system{n}_step", frame, calls)
@@ -203,7 +203,7 @@ def main() -> None:
             rows.append(row)
             print(f"system {n}: flash {row['flash_bytes']} B, RAM {row['ram_bytes']} B and "
                   f"{row['state_bytes']} B of state, stack "
-                  f"{max(step_stack, com_stack)} B (step {step_stack}, com_receive {com_stack}); "
+                  f"{max(step_stack, com_stack)} B (step {step_stack}, com_receive_records {com_stack}); "
                   f"Cortex-M4 instructions a step p50 {cost['step_p50']}, p99 {cost['step_p99']}, "
                   f"max {cost['step_max']}; Com a tick p50 {cost['com_p50']}, max {cost['com_max']}; "
                   f"host x86 {row['host_x86_per_tick']} a step (target: System 3's step <= 10 000); "

@@ -74,10 +74,16 @@ static uint32_t cost_now(void)
     return (uint32_t)((uint64_t)t.tv_sec * 1000000000u + (uint64_t)t.tv_nsec);
 }
 
+/* the clock's own cost: the least of many empty intervals (a single one can be a slow
+ * first call, which would make every step look shorter than it is) */
 static void cost_start(void)
 {
-    const uint32_t a = cost_now();
-    cost_empty = cost_now() - a;
+    cost_empty = UINT32_MAX;
+    for (int i = 0; i < 1000; i++) {
+        const uint32_t a = cost_now();
+        const uint32_t d = cost_now() - a;
+        cost_empty = d < cost_empty ? d : cost_empty;
+    }
 }
 
 static uint32_t cost_since(uint32_t start)
