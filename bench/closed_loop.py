@@ -30,11 +30,12 @@ class ClosedLoop:
         self.children.append(p)
         return p
 
-    def start_hub(self) -> str:
+    def start_hub(self, **kw) -> str:
+        """``kw``: more Popen arguments (``stderr=subprocess.PIPE``)."""
         args = ["plant_sim", "hub", "--port", "0"]
         if self.hub_log:
             args += ["--log", str(self.hub_log)]
-        hub = self._start(args, stdout=subprocess.PIPE, text=True)
+        hub = self._start(args, stdout=subprocess.PIPE, text=True, **kw)
         line = hub.stdout.readline()
         m = re.search(r"ws://[0-9.]+:\d+/", line)
         if not m:

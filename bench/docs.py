@@ -39,7 +39,8 @@ ROW_KEYS = ("study", "system", "scenario", "fault", "seed", "fault_time_s", "det
 # the studies of plans/statistics.toml the per-system tables and the headline come from
 FAULT_FREE, DELAYS = "fault_free_ftp75", "delays"
 FAULT_FREE_ROBUST = "fault_free_ftp75_robust"     # the diagnosis as shipped, at scale
-BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "complexity", "evaluate", "dask")
+BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "hub", "complexity", "evaluate",
+                   "dask")
 
 
 # -- what the benchmarks write ----------------------------------------------------------
@@ -505,6 +506,15 @@ def benchmarks(bench: dict | None) -> str:
                     f"than 5 ms late (worst {lr['worst_lateness_ms']:.2f} ms); ECU got "
                     f"{lr['ecu_ticks']} of {lr['plant_ticks']} ticks, {lr['refused']} refused, "
                     f"{lr['timeouts']} timeouts | {lr['target']} |")
+    if "hub" in bench:
+        h = bench["hub"]
+        rows.append(f"| the hub's memory with a client that never reads, plant and ECU over it, "
+                    f"{h['sim_time_s']:.0f} s of FTP75 accelerated (`bench_hub.py`) | "
+                    f"{h['hub_rss_start_mb']:.0f} MB RSS at the start, {h['hub_rss_peak_mb']:.0f} MB "
+                    f"at most; {h['stalled_clients']} stalled client, {h['dropped_frames']} frames dropped "
+                    f"for it; "
+                    f"{h['plant_frames']} plant frames in {h['wall_s']:.0f} s, ECU got "
+                    f"{h['ecu_ticks']} of {h['ticks']} ticks | {h['target']} |")
     if "evaluate" in bench:
         ev = bench["evaluate"]
         t = ev["targets"]

@@ -183,7 +183,7 @@ class BusOutput:
         if args.realtime:
             self.pacer = Pacer(sim.dt)
         if args.interface or args.channel:
-            self.bus = open_bus(args.interface, args.channel, args.bitrate)
+            self.bus = open_bus(args.interface, args.channel, args.bitrate, send_only=True)
             self.source = f"{args.interface or 'default'}:{args.channel or ''}"
         self.lost: str | None = None        # why the bus went away mid-run, if it did
         if args.log:

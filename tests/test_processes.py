@@ -345,6 +345,79 @@ def test_the_hub_serves_the_can_websocket_and_nothing_else():
         thread.join(5.0)
 
 
+def _stalled_client(port: int):
+    """A websocket client of the hub that asks for the bus and then never reads: a raw
+    socket with a small receive buffer, so that the kernel holds few frames for it."""
+    import base64
+    import os
+    import socket
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(("GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n"
+                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                  "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: can.binary+json.v1\r\n"
+                  "\r\n").encode())
+    head = b""
+    while b"\r\n\r\n" not in head:
+        head += sock.recv(1)
+    assert head.startswith(b"HTTP/1.1 101"), head
+    request = json.dumps({"type": "bus_request", "payload": {"config": {}}}).encode()
+    mask = os.urandom(4)                    # a client's frames are masked (RFC 6455)
+    sock.sendall(bytes([0x81, 0x80 | len(request)]) + mask +
+                 bytes(b ^ mask[i % 4] for i, b in enumerate(request)))
+    return sock
+
+
+def test_a_stalled_client_costs_its_queue_and_a_slow_one_loses_nothing(monkeypatch, capsys):
+    """Before: every client's queue in the hub was unbounded; a client that never read
+    grew the hub from 174 MB to 391 MB over an accelerated FTP75."""
+    import threading
+
+    import can
+
+    from plant_sim.hub import Hub, quiet_on_lost_connections
+    from truckbus.bus import SEND_ONLY
+    monkeypatch.setattr(threading, "excepthook", quiet_on_lost_connections)   # as plant-sim hub
+    hub = Hub(0, queue_frames=64, stall_s=0.5)
+    server = threading.Thread(target=hub.serve_forever, daemon=True)
+    server.start()
+    stalled = _stalled_client(hub.port)
+    got: list[int] = []
+    n = 20000
+    try:
+        with can.Bus(interface="remote", channel=hub.url, can_filters=SEND_ONLY) as tx, \
+                can.Bus(interface="remote", channel=hub.url) as rx:
+            def read_slowly():
+                while (msg := rx.recv(3.0)) is not None:
+                    got.append(int.from_bytes(msg.data, "big"))
+                    if len(got) % 50 == 0:
+                        time.sleep(0.002)               # slower than the sender
+            reader = threading.Thread(target=read_slowly)
+            reader.start()
+            for i in range(n):
+                tx.send(can.Message(arbitration_id=0x100, data=i.to_bytes(4, "big"),
+                                    is_extended_id=False))
+            reader.join(60.0)
+            assert not reader.is_alive()
+            (port,) = [c.bus for c in hub.server.clients if c.bus.lossy]
+            queued = port.queue.qsize()
+            rx.send(can.Message(arbitration_id=0x200, data=b"\x01", is_extended_id=False))
+            time.sleep(0.5)
+            sent_only = [c.bus for c in hub.server.clients if c.bus.filters]
+    finally:
+        stalled.close()
+        hub.close()
+        server.join(5.0)
+    assert got == list(range(n))                        # every frame, in order
+    assert hub.stalled == 1 and queued == 64            # the stalled one holds its queue only
+    assert hub.dropped > n - 64 - 10000                 # the rest is dropped for it, counted
+    assert sent_only[0].queue.qsize() == 0              # a sender's filter keeps frames off it
+    (line,) = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("hub:")]
+    assert "127.0.0.1:" in line and "stalled, 64 frames queued" in line
+
+
 def test_the_hubs_death_is_one_line_and_the_report_and_summary_are_written(tmp_path):
     """kill -9 of the hub mid-run. Before: the ECU and the plant exited 2 with [Errno 107]
     and a traceback, and wrote no --report and no --summary."""

@@ -26,12 +26,22 @@ def close_lost(bus) -> None:
         can.BusABC.shutdown(bus)
 
 
-def open_bus(interface: str | None, channel: str | None, bitrate: int | None = None):
+# an acceptance filter for a node that only sends: it accepts 0x1FFFFFFF alone, an id no
+# J1939 node sends (its source address 0xFF is the global address, never a sender's)
+SEND_ONLY = [{"can_id": 0x1FFFFFFF, "can_mask": 0x1FFFFFFF, "extended": True}]
+
+
+def open_bus(interface: str | None, channel: str | None, bitrate: int | None = None,
+             send_only: bool = False):
     """A can.BusABC; left-out arguments come from python-can's configuration file and
-    environment. (python-can is loaded here, not by the commands that need no bus.)"""
+    environment. ``send_only``: a node that reads nothing asks the interface (the
+    controller, the kernel, the hub) to keep the bus's frames from it.
+    (python-can is loaded here, not by the commands that need no bus.)"""
     import can
     kwargs = {k: v for k, v in (("interface", interface), ("channel", channel),
                                 ("bitrate", bitrate)) if v is not None}
+    if send_only:
+        kwargs["can_filters"] = SEND_ONLY
     try:
         return can.Bus(**kwargs)
     except Exception as exc:          # python-can and its plug-ins raise many types
