@@ -2,8 +2,9 @@
 
 It runs on the tick carried in the plant's frames, never on its own clock, so the
 same frames give the same outputs over any bus or from a log. Only the wall-clock
-watchdog (armed when frames come at real-time pace) sees silence; its events are
-kept apart in ``health``.
+watchdog (armed when frames come at real-time pace) sees silence: U0100 fails at the
+last tick diagnosed, in the event memory, DM1 and 0x19 alike, and the event is listed
+in ``health``; a replay sees the same silence in the log's timestamps (Ecu.lose_comm).
 """
 
 from __future__ import annotations
@@ -151,7 +152,7 @@ class Ecu:
         if self.j1939.requested(frame) == PGN_DM1:
             return self._dm1()
         out = self._counted(self.j1939.on_request(frame, self._now(), self.dem,
-                                                  self._lamps(self._dm1_dtcs())))
+                                                  self._lamps(self.dem.active())))
         self.store_now()                        # a DM11 clear
         return out
 
@@ -169,15 +170,23 @@ class Ecu:
             out += self._run_tick(tick)
         return out
 
-    def on_silence(self, silent_s: float) -> list[can.Message]:
-        """Wall-clock watchdog: no plant frame for ``silent_s`` (real-time runs only).
-        It shows U0100 in DM1 at once, but leaves the event memory, which only frame
-        content drives, alone: its events are listed in the report's health."""
+    def lose_comm(self, silent_s: float) -> bool:
+        """The wall-clock watchdog saw no plant frame for ``silent_s`` (real-time runs
+        only; a replay, in the log's timestamps): U0100 fails once, at the last tick
+        diagnosed, as an outage's gap of ticks fails it, with that tick's freeze frame.
+        The event memory, DM1 and 0x19 show it alike; the next tick passes it again.
+        The event is listed in the report's health. Returns whether this silence is new."""
         if self._comm_lost_by_watchdog or self.last_tick is None:
-            return []
+            return False
         self._comm_lost_by_watchdog = True
         self.watchdog_events.append({"after_tick": self.last_tick, "silent_s": round(silent_s, 4)})
-        return self._own_frames(self._dm1())
+        self.dem.report(COMM_DTC, True, self.last_tick, self._snapshot)
+        self._store_if_changed()
+        return True
+
+    def on_silence(self, silent_s: float) -> list[can.Message]:
+        """lose_comm, live: and DM1 at once, on the ECU's own clock."""
+        return self._own_frames(self._dm1()) if self.lose_comm(silent_s) else []
 
     def own_tick(self, elapsed: int) -> list[can.Message]:
         """The plant is silent (real-time runs only), ``elapsed`` ticks of wall-clock time
@@ -217,7 +226,7 @@ class Ecu:
 
     def _dm1(self) -> list[can.Message]:
         """DM1: one frame of the DBC for no or one active DTC, else a J1939-21 BAM."""
-        active = self._dm1_dtcs()
+        active = self.dem.active()
         if len(active) > 1:
             return self._counted(self.j1939.dm1(active, self._lamps(active), self._now(),
                                                 self.dem.occurrences) or [])
@@ -268,9 +277,12 @@ class Ecu:
                 changed |= self.dem.report(name, True, tick, self._snapshot)
             elif passed >> e & 1:
                 changed |= self.dem.report(name, False, tick)
+        self._store_if_changed()
+        return changed
+
+    def _store_if_changed(self) -> None:
         if self.nvm is not None and self.dem.revision != self._stored_revision:
             self._store_nvm()
-        return changed
 
     def replay_reports(self, run) -> None:
         """The event memory of a whole run from its ticks' event reports, as diagnose
@@ -463,12 +475,6 @@ class Ecu:
         return {"unknown_id": r["unknown_id"] & m, "out_of_range": r["out_of_range"] & m,
                 "timeouts": self.com.timeouts & m}
 
-    def _dm1_dtcs(self) -> list:
-        """The active DTCs, with U0100 while the watchdog sees the plant silent."""
-        active = self.dem.active()
-        if self._comm_lost_by_watchdog and not self.dem.dtcs[COMM_DTC].active:
-            active = [self.dem.dtcs[COMM_DTC]] + active
-        return active
 
     @staticmethod
     def _lamps(active: list) -> dict:
@@ -478,7 +484,7 @@ class Ecu:
     def _dm1_values(self) -> dict:
         """J1939-73 DM1 in one frame: the lamps and the active DTC, if there is one (more
         go by J1939Diag's BAM)."""
-        active = self._dm1_dtcs()
+        active = self.dem.active()
         vals = {**self._lamps(active), **dict.fromkeys(DTC_SIGNALS, 0)}
         if active:
             vals.update(dtc_values(active[0], self.dem.occurrences(active[0].name)))

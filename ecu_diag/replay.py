@@ -9,7 +9,9 @@ plant is silent in a real-time run, and its watchdog's DM1 (Ecu.own_tick,
 Ecu.on_silence). They are told by the log's timing, as the live ECU told them: sent
 while the ticks came at real-time pace (the watchdog armed) and after the watchdog's
 timeout of silence since the last plant frame. They are left out of the comparison and
-counted, and the alive counters they used are skipped. A tester's UDS frames are not
+counted, and the alive counters they used are skipped. The silence itself is the
+watchdog's U0100 (Ecu.lose_comm), which the replay's event memory takes as the live one
+did, at the first frame of the log after the timeout. A tester's UDS frames are not
 replayed (the server's sessions run on wall-clock time); J1939 requests are.
 """
 
@@ -118,8 +120,11 @@ def replay(ecu: Ecu, db, path: Path) -> dict:
     t0 = time.perf_counter()
     for msg in read_log(path):
         ident = msg.arbitration_id if msg.is_extended_id else None
+        silent = dog.armed and last_plant is not None and msg.timestamp - last_plant > late
+        if silent:                              # the live ECU's watchdog saw this silence
+            ecu.lose_comm(msg.timestamp - last_plant)
         if ident in ecu_ids or ecu.j1939.is_own(msg):
-            if dog.armed and last_plant is not None and msg.timestamp - last_plant > late:
+            if silent:
                 live_only += 1                  # the ECU's own clock or its watchdog
                 if ident in ecu_ids:
                     ecu.skip_counter(ecu_ids[ident])

@@ -129,12 +129,18 @@ def test_killed_plant_raises_u0100_within_100_ms_and_the_ecu_keeps_running(tmp_p
         time.sleep(3.0)
         plant.kill()
         plant.wait()
-        time.sleep(2.6)
+        t_kill = time.monotonic()
+        listing = _tester(loop.url, "dtcs")            # UDS 19 02 while the plant is silent
+        time.sleep(max(0.0, 2.6 - (time.monotonic() - t_kill)))
         assert ecu.poll() is None                      # still running
         ecu.terminate()
         assert _wait(ecu, 10) == 0
+    # DM1 (below), 19 02 and the memory agree on the watchdog's U0100
+    assert "U0100-00" in listing and "testFailed" in listing, listing
     r = json.loads((tmp_path / "ecu.json").read_text())
-    assert len(r["health"]["watchdog_events"]) == 1
+    (event,) = r["health"]["watchdog_events"]
+    (u,) = [d for d in r["dtcs"] if d["name"] == "lost_communication_plant"]
+    assert u["events"][0]["tick"] == event["after_tick"] == r["last_tick"]
     lines = [ln.split() for ln in (tmp_path / "hub.log").read_text().splitlines()]
     last_plant = max(float(t[0][1:-1]) for t in lines if t[2].startswith("0CFF"))
     from truckbus.dbc import load_database
@@ -154,9 +160,11 @@ def test_killed_plant_raises_u0100_within_100_ms_and_the_ecu_keeps_running(tmp_p
     p = subprocess.run([sys.executable, "-m", "ecu_diag", "replay", str(tmp_path / "hub.log"),
                         "--system", "1", "--report", str(tmp_path / "replay.json")],
                        capture_output=True, text=True, timeout=120)
-    replayed = json.loads((tmp_path / "replay.json").read_text())["replay"]
+    report = json.loads((tmp_path / "replay.json").read_text())
+    replayed = report["replay"]
     assert p.returncode == 0 and replayed["equal"] is True, replayed
     assert replayed["live_only_frames"] >= len(after) + len(u0100)
+    assert report["dtcs"] == r["dtcs"]                  # the replay's memory saw the silence
 
 
 def test_restarted_ecu_resumes_on_the_next_tick(tmp_path):
