@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import run
+from plant_sim.faults import PARAMETER_FAULTS
 from plant_sim.params import load_parameter_file, values
 from plant_sim.sensors import load_sensor_specs
 
@@ -85,3 +86,34 @@ def test_sensor_offset_moves_only_that_sensors_measured_value(sensor, healthy):
         others = [i for i in range(len(r.names)) if i != col]
         assert np.array_equal(r.data[:, others], healthy.data[:, others])
         assert np.allclose(r[f"{sensor}_sens"][k:] - healthy[f"{sensor}_sens"][k:], offset)
+
+
+def _strong(name: str) -> list[float]:
+    """Magnitudes that push a fault hard both ways: a parameter fault to a fifth or five
+    times (a fifth of the cells), a sensor offset of 50 units either way."""
+    if name == "f_batt_sc":
+        return [0.2, 0.9]
+    if name in PARAMETER_FAULTS:
+        return [0.2, 5.0]
+    return [-50.0, 50.0]
+
+
+ALL_FAULTS = sorted({*PARAMETER_FAULTS,
+                     *(s.fault for s in SPECS.values() if s.fault)})
+
+
+@pytest.mark.parametrize("fault", ALL_FAULTS)
+def test_soc_stays_in_the_bms_window_under_every_fault(fault):
+    """The BMS's contactor keeps SoC in [SoC_min, SoC_max] (within one sub-step's charge)
+    over a whole FTP75 with the fault from 100 s. Before: 2.998 with a fifth of the cells
+    left, 1.519 at f_pe 0.5, -1.839 at f_pe 1.5, -0.149 with I_batt_sens 50 A low."""
+    lo, hi = P["buffer"]["SoC_min"], P["buffer"]["SoC_max"]
+    for magnitude in _strong(fault):
+        r = run({"cycle": "ftp75", "seed": 3,
+                 "faults": [{"name": fault, "start_s": 100.0, "magnitude": magnitude}]})
+        soc = r["SoC"]
+        assert lo - 1e-4 <= soc.min() and soc.max() <= hi + 1e-4, (magnitude, soc.min(), soc.max())
+        assert 0.0 <= soc.min() and soc.max() <= 1.0
+        if soc.max() >= hi or soc.min() <= lo:         # tripped: no current to the end
+            last = np.flatnonzero(r["I_batt"] != 0.0)[-1]
+            assert last < len(soc) - 80 and np.all(r["T_em"][last + 1:] == 0.0)

@@ -40,7 +40,8 @@ Params = dict[str, Any]
 #              (P, soc, T) [V]; resistance(P, soc, T) and charge_resistance(P, soc, T) [ohm], the
 #              slope -dU/dI discharging and charging; terminal_voltage(P, soc, T, I) [V];
 #              chemical_power(P, soc, T, I) [W] released by the store; d_soc(P, soc, T, I)
-#              [1/s]; d_temperature(P, soc, T, I, T_amb) [K/s]. Records: SoC_init, U_max [V].
+#              [1/s]; d_temperature(P, soc, T, I, T_amb) [K/s]. Records: SoC_init, U_max [V],
+#              SoC_min and SoC_max, the window its BMS holds (contactor_opens).
 #   chassis:   resistance(P, w_w, m, slope, rho_air) -> (T_drag, T_roll, T_slope) [N m];
 #              brake_torque(P, T_brake_control, w_w) [N m]. Records: m_init, r_w, u_final.
 FAMILIES: dict[str, tuple[str, ...]] = {
@@ -111,6 +112,15 @@ def dc_current(Pw, E_oc, R, U_min):
     if E_oc - R * I < U_min:
         return Pw / U_min
     return I
+
+
+@kernel
+def contactor_opens(P, soc, I_batt):
+    """The battery management system's protection: it opens the pack's contactor when
+    a current would take SoC out of its window [SoC_min, SoC_max] of the buffer's
+    record ``P`` (I_batt > 0 discharges). The concept then keeps it open to the end of
+    the run, as a BMS latches a protection trip until the next key cycle."""
+    return (soc >= P.SoC_max and I_batt < 0.0) or (soc <= P.SoC_min and I_batt > 0.0)
 
 
 NO_STATE = {"none": 0.0}     # the state record of a model without continuous states

@@ -49,6 +49,7 @@ def parameters(p: Params) -> np.record:
                    "C_eff": float(p["C_eff"]),
                    "T_table": T, "soc_table": soc, "U_oc_table": U_oc, "R_table": R,
                    "SoC_init": float(p["SoC_init"]),
+                   "SoC_min": float(p["SoC_min"]), "SoC_max": float(p["SoC_max"]),
                    "U_max": n * max(U_oc),
                    "mass": p["cell_mass"] * n,
                    "c_heat": float(p["c_heat"]), "kA_d": float(p["kA_d"])})

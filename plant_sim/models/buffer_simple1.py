@@ -41,6 +41,7 @@ def parameters(p: Params) -> np.record:
                    "E_cell": p["E_max"] / n,                      # J per cell at SoC = 1
                    "R_cell": p["R_i"] / n,
                    "SoC_init": float(p["SoC_init"]),
+                   "SoC_min": float(p["SoC_min"]), "SoC_max": float(p["SoC_max"]),
                    "U_max": float(p["K_voltage"])})               # U_oc at SoC = 1
 
 

@@ -19,6 +19,7 @@ def parameters(p: Params) -> np.record:
                    "soc_table": [float(s) for s in p["soc_table"]],
                    "U_oc_table": [float(u) for u in p["U_oc_table"]],
                    "SoC_init": float(p["SoC_init"]),
+                   "SoC_min": float(p["SoC_min"]), "SoC_max": float(p["SoC_max"]),
                    "U_max": p["n_cells"] * max(p["U_oc_table"]),
                    "mass": p["cell_mass"] * p["n_cells"],
                    "c_heat": float(p["c_heat"]), "kA_d": float(p["kA_d"])})

@@ -24,7 +24,7 @@ from plant_sim.models import (buffer_simple2 as buffer, chassis_simple4 as chass
                               electricmotor_quasistatic2 as em,
                               engine_scalable1 as engine, fueltank_simple1 as fueltank,
                               gearbox_manual1 as gearbox, mechanicaljoin_gear1 as mj)
-from plant_sim.models.base import Params, kernel, record
+from plant_sim.models.base import Params, contactor_opens, kernel, record
 
 # family: the name its model is bound to here, in the order of V; then the controller
 MODELS = {"engine": "engine", "fueltank": "fueltank", "clutch": "clutch",
@@ -66,6 +66,7 @@ class Vehicle:
             "locked": True,                 # clutch locked (engine side moves with w_mj)
             "slip_sign": 1.0,               # slip direction when an overload breaks the lock
             "soc": self.buffer.SoC_init,
+            "contactor": True,              # the pack's contactor closed (contactor_opens)
             "T_batt": float(p["environment"]["T_amb"]),
             "m_fuel": self.fueltank.m_fuel_init,
             "distance": 0.0,
@@ -145,9 +146,12 @@ def w_em_of(V, w_mj, w_ice):
 
 @kernel
 def electrics(V, X, S, w_em):
-    """(T_em, I_em, I_batt, U_batt, chemical power) at the state's EM voltage and SoC."""
+    """(T_em, I_em, I_batt, U_batt, chemical power) at the state's EM voltage and SoC;
+    with the contactor open the EM has no DC link and carries no current."""
     eng, ft, cl, mj_, gb, ch, bat, E = V
     X_em = X[1]
+    if not S.contactor:
+        return 0.0, 0.0, 0.0, buffer.open_circuit_voltage(bat, S.soc, S.T_batt), 0.0
     T_em = em.torque(E, X_em, S.U_em, w_em)
     I_em = em.current(E, X_em, T_em)
     E_oc = buffer.open_circuit_voltage(bat, S.soc, S.T_batt)
@@ -274,6 +278,9 @@ def advance(V, X, S, dt, substeps):
         w_ice = w_mj if locked else S.w_ice
         w_em = w_em_of(V, w_mj, w_ice)
         T_em, I_em, I_b, U_b, P_chem = electrics(V, X, S, w_em)
+        if S.contactor and contactor_opens(bat, S.soc, I_b):
+            S.contactor = False                                     # the BMS's trip
+            T_em, I_em, I_b, U_b, P_chem = electrics(V, X, S, w_em)
         T_ice = engine.torque(eng, X_ice, ic, w_ice)
         mdot = engine.fuel_rate(eng, X_ice, ic, w_ice)
         # torque on the clutch's engine side, and at the gearbox input (2.12)
@@ -326,7 +333,8 @@ def advance(V, X, S, dt, substeps):
         if not gear:
             S.w_mj = w_mj + h * dw_mj
         engine.step(eng, X_ice, h, ic, w_ice)
-        em.step(E, X_em, h, S.U_em, w_em)
+        if S.contactor:                 # an open circuit's electrical state stays
+            em.step(E, X_em, h, S.U_em, w_em)
         soc, T_batt = S.soc, S.T_batt
         S.soc += h * buffer.d_soc(bat, soc, T_batt, I_b)
         S.T_batt += h * buffer.d_temperature(bat, soc, T_batt, I_b, S.T_amb)

@@ -29,7 +29,7 @@ from plant_sim.models import (buffer_simple2 as buffer, chassis_simple4 as chass
                               fueltank_simple1 as fueltank,
                               generator_quasistatic1_std as generator,
                               inertia_simple1 as inertia)
-from plant_sim.models.base import Params, dc_current, kernel, record
+from plant_sim.models.base import Params, contactor_opens, dc_current, kernel, record
 
 U_MIN = 0.1     # [V] the terminal voltage's floor, (2.4)'s max{0.1, U_batt}
 
@@ -66,6 +66,7 @@ class Vehicle:
         self.S = record({
             "w_w": 0.0, "w_ice": 0.0,       # wheel and genset shaft speeds [rad/s]
             "soc": self.buffer.SoC_init, "T_batt": T_amb,
+            "contactor": True,              # the pack's contactor closed (contactor_opens)
             "m_fuel": self.fueltank.m_fuel_init, "distance": 0.0,
             # inputs held over a tick
             "ice_controller": 0.0, "U_em": 0.0, "U_gen": 0.0,
@@ -104,9 +105,12 @@ def mass(V, S):
 def electrics(V, X, S, w_em, w_g):
     """(T_em, I_em, T_gen, I_batt, U_batt, chemical power): the machines' torques and
     currents and the buffer's current for the split's sum, at the state's voltages and
-    SoC."""
+    SoC. With the contactor open the DC link has no source: neither machine carries a
+    current (a genset feeding the EM alone is not modelled)."""
     eng, ft, sh, gen, sp, ch, bat, E = V
     X_ice, X_gen, X_em = X
+    if not S.contactor:
+        return 0.0, 0.0, 0.0, 0.0, buffer.open_circuit_voltage(bat, S.soc, S.T_batt), 0.0
     T_em = em.torque(E, X_em, S.U_em, w_em)
     I_em = em.current(E, X_em, T_em)
     T_gen = generator.torque(gen, X_gen, S.U_gen, w_g)
@@ -185,6 +189,9 @@ def advance(V, X, S, dt, substeps):
         w_w, w_g = S.w_w, S.w_ice
         w_em = u_f * w_w
         T_em, I_em, T_gen, I_b, U_b, P_chem = electrics(V, X, S, w_em, w_g)
+        if S.contactor and contactor_opens(bat, S.soc, I_b):
+            S.contactor = False                                     # the BMS's trip
+            T_em, I_em, T_gen, I_b, U_b, P_chem = electrics(V, X, S, w_em, w_g)
         T_ice = engine.torque(eng, X_ice, ic, w_g)
         mdot = engine.fuel_rate(eng, X_ice, ic, w_g)
         T_drag, T_roll, T_slope = chassis.resistance(ch, w_w, m, S.slope, S.rho_air)
@@ -211,8 +218,9 @@ def advance(V, X, S, dt, substeps):
         S.distance += h * w_w * r_w
         S.w_ice = max(0.0, w_g + h * dw_g)
         engine.step(eng, X_ice, h, ic, w_g)
-        generator.step(gen, X_gen, h, S.U_gen, w_g)
-        em.step(E, X_em, h, S.U_em, w_em)
+        if S.contactor:                 # an open circuit's electrical state stays
+            generator.step(gen, X_gen, h, S.U_gen, w_g)
+            em.step(E, X_em, h, S.U_em, w_em)
         soc, T_batt = S.soc, S.T_batt
         S.soc += h * buffer.d_soc(bat, soc, T_batt, I_b)
         S.T_batt += h * buffer.d_temperature(bat, soc, T_batt, I_b, S.T_amb)
