@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ecu_diag.calibration import load_calibration
+from ecu_diag.calibration import load_calibration, residual_units
 from ecu_diag.isolation import names
 from bench.loop import Trace
 from bench.plan import PlanError, check_jobs, expand
@@ -133,10 +133,14 @@ def evaluate(studies, report_dir: Path, bar=None, workers: int = 2,
     (report_dir / "jobs.json").write_text(json.dumps({"jobs": [j.id for j in jobs],
                                                       "calibration_seeds": seeds}) + "\n")
 
-    def figures(job, traces):
+    units = residual_units(calibration)
+
+    def figures(job, traces, rows):
         for system, tr in traces.items():
+            row = next(r for r in rows if r["system"] == system)
             plot_trace(tr, report_dir / f"{job.study}_system{system}_{job.scenario['name']}.png",
-                       f"System {system}, {job.scenario['name']} (seed {job.scenario['seed']})")
+                       f"System {system}, {job.scenario['name']} (seed {job.scenario['seed']})",
+                       row, units[system])
 
     rows, failures = execute(jobs, report_dir, cal, workers, scheduler, bar, figures)
     (report_dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")

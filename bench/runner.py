@@ -129,7 +129,8 @@ def execute(jobs: list[Job], report_dir: Path, calibration: dict, workers: int =
             scheduler: str | None = None, bar=None, on_traces=None,
             run=None) -> tuple[list[dict], list[dict]]:
     """Run the jobs not yet in ``report_dir/rows``; returns (rows of all jobs, failures).
-    ``on_traces(job, traces)`` gets the traces of each job that draws figures. ``run(job,
+    ``on_traces(job, traces, rows)`` gets the traces and rows of each job that draws
+    figures. ``run(job,
     calibration)`` computes a job's {"rows", "traces"} (by default run_job, an evaluation's)."""
     run = run or run_job
     rows_dir = report_dir / "rows"
@@ -149,7 +150,7 @@ def execute(jobs: list[Job], report_dir: Path, calibration: dict, workers: int =
             return
         if result["traces"] and on_traces:    # before the rows: a resumed job draws them again
             try:
-                on_traces(job, result["traces"])
+                on_traces(job, result["traces"], result["rows"])
             except Exception as exc:          # a figure lost is no reason to lose the run
                 print(f"figures of {job.scenario.get('name')} seed {job.scenario.get('seed')}: "
                       f"{type(exc).__name__}: {exc}", file=sys.stderr)
