@@ -34,7 +34,8 @@ Params = dict[str, Any]
 #              [V]; power_electronics(P, U_control) -> U [V]; torque(P, X, U, w) [N m];
 #              current(P, X, T) [A]; battery_current(P, X, I, U, E_oc, R_batt) -> the DC
 #              current [A] drawn from a source E_oc - R_batt I_batt; voltage(P, X, U) -> the
-#              voltage the machine sees [V]; no_load_speed(P, U_dc) [rad/s]; step(P, X, h, U, w).
+#              voltage the machine sees [V]; no_load_speed(P, U_dc) [rad/s]; back_emf(P, w) -> the
+#              U [V] at which it carries no current; step(P, X, h, U, w).
 #              Records: J [kg m^2].
 #   buffer:    local_controller(P, soc_est, I_batt_sens, dt) -> soc_est; open_circuit_voltage
 #              (P, soc, T) [V]; resistance(P, soc, T) and charge_resistance(P, soc, T) [ohm], the
@@ -58,9 +59,11 @@ FAMILIES: dict[str, tuple[str, ...]] = {
     "buffer": ("local_controller", "open_circuit_voltage", "resistance", "charge_resistance",
                "terminal_voltage", "chemical_power", "d_soc", "d_temperature"),
     "electricmotor": ("local_controller", "power_electronics", "torque", "current",
-                      "battery_current", "voltage", "no_load_speed", "step", "state"),
+                      "battery_current", "voltage", "no_load_speed", "back_emf", "step",
+                      "state"),
     "generator": ("local_controller", "power_electronics", "torque", "current",
-                  "battery_current", "voltage", "no_load_speed", "step", "state"),
+                  "battery_current", "voltage", "no_load_speed", "back_emf", "step",
+                  "state"),
     "inertia": ("acceleration", "inertia"),
     "electricsplit": ("battery_current",),
 }

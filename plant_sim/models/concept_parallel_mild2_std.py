@@ -147,7 +147,8 @@ def w_em_of(V, w_mj, w_ice):
 @kernel
 def electrics(V, X, S, w_em):
     """(T_em, I_em, I_batt, U_batt, chemical power) at the state's EM voltage and SoC;
-    with the contactor open the EM has no DC link and carries no current."""
+    with the contactor open the EM has no DC link and carries no current (control
+    holds its terminals at its back-EMF)."""
     eng, ft, cl, mj_, gb, ch, bat, E = V
     X_em = X[1]
     if not S.contactor:
@@ -212,6 +213,9 @@ def control(V, X, S, ctl, soc_est, dt, acc, brake, gear, clutch, w_ice_s, w_em_s
     ice_controller = engine.local_controller(eng, T_ice_req, w_ice_s)
     U_ctrl = em.local_controller(E, T_em_req, w_em_s, U_batt_s)
     U_em = em.power_electronics(E, U_ctrl)
+    if not S.contactor:               # no DC link: the terminals show the back-EMF
+        w_mj = w_mj_of(V, S)
+        U_em = em.back_emf(E, w_em_of(V, w_mj, w_mj if S.locked else S.w_ice))
     soc_est.soc_est = buffer.local_controller(bat, soc_est.soc_est, I_batt_s, dt)
     set_inputs(V, S, gear, clutch, ice_controller, U_em, T_brake_control, slope, rho_air,
                T_amb)
@@ -333,8 +337,7 @@ def advance(V, X, S, dt, substeps):
         if not gear:
             S.w_mj = w_mj + h * dw_mj
         engine.step(eng, X_ice, h, ic, w_ice)
-        if S.contactor:                 # an open circuit's electrical state stays
-            em.step(E, X_em, h, S.U_em, w_em)
+        em.step(E, X_em, h, S.U_em, w_em)
         soc, T_batt = S.soc, S.T_batt
         S.soc += h * buffer.d_soc(bat, soc, T_batt, I_b)
         S.T_batt += h * buffer.d_temperature(bat, soc, T_batt, I_b, S.T_amb)

@@ -106,7 +106,8 @@ def electrics(V, X, S, w_em, w_g):
     """(T_em, I_em, T_gen, I_batt, U_batt, chemical power): the machines' torques and
     currents and the buffer's current for the split's sum, at the state's voltages and
     SoC. With the contactor open the DC link has no source: neither machine carries a
-    current (a genset feeding the EM alone is not modelled)."""
+    current (control holds their terminals at their back-EMF; a genset feeding the EM
+    alone is not modelled)."""
     eng, ft, sh, gen, sp, ch, bat, E = V
     X_ice, X_gen, X_em = X
     if not S.contactor:
@@ -168,6 +169,9 @@ def control(V, X, S, ctl, soc_est, dt, acc, brake, gear, clutch, w_ice_s, w_em_s
     U_em = em.power_electronics(E, U_ctrl)
     U_gen = generator.power_electronics(
         gen, generator.local_controller(gen, T_gen_req, w_ice_s, U_batt_s))
+    if not S.contactor:               # no DC link: the terminals show the back-EMF
+        U_em = em.back_emf(E, ch.u_final * S.w_w)
+        U_gen = generator.back_emf(gen, S.w_ice)
     soc_est.soc_est = buffer.local_controller(bat, soc_est.soc_est, I_batt_s, dt)
     S.ice_controller, S.U_em, S.U_gen, S.T_brake_control = ice_controller, U_em, U_gen, \
         T_brake_control
@@ -218,9 +222,8 @@ def advance(V, X, S, dt, substeps):
         S.distance += h * w_w * r_w
         S.w_ice = max(0.0, w_g + h * dw_g)
         engine.step(eng, X_ice, h, ic, w_g)
-        if S.contactor:                 # an open circuit's electrical state stays
-            generator.step(gen, X_gen, h, S.U_gen, w_g)
-            em.step(E, X_em, h, S.U_em, w_em)
+        generator.step(gen, X_gen, h, S.U_gen, w_g)
+        em.step(E, X_em, h, S.U_em, w_em)
         soc, T_batt = S.soc, S.T_batt
         S.soc += h * buffer.d_soc(bat, soc, T_batt, I_b)
         S.T_batt += h * buffer.d_temperature(bat, soc, T_batt, I_b, S.T_amb)

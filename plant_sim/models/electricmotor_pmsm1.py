@@ -204,6 +204,13 @@ def battery_current(P, X, I, U, E_oc, R_batt):
 
 
 @kernel
+def back_emf(P, w):
+    """The voltage U [V] at which the machine carries no current at speed w [rad/s]:
+    what its terminals show with the DC link open."""
+    return P.n_p * P.psi_m * w          # i_q at rest, i_d = 0: v_q = w_e psi_m
+
+
+@kernel
 def no_load_speed(P, U_dc):
     """Speed [rad/s] where the back-EMF amplitude p psi_m w reaches U_dc / sqrt(3)."""
     return max(U_dc, 0.0) * INV_SQRT3 / (P.n_p * P.psi_m)

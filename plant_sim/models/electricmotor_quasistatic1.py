@@ -91,6 +91,13 @@ def battery_current(P, X, I_em, U_em, E_oc, R_batt):
 
 
 @kernel
+def back_emf(P, w):
+    """The voltage U [V] at which the machine carries no current at speed w [rad/s]:
+    what its terminals show with the DC link open."""
+    return P.k * w                      # T = 0 in (2.1)
+
+
+@kernel
 def no_load_speed(P, U_dc):
     """Speed [rad/s] at which the torque vanishes with U_dc applied forwards."""
     return U_dc / P.k                    # T = 0 in (2.1): w = U / k

@@ -72,6 +72,13 @@ def voltage(P, X, U_em):
 
 
 @kernel
+def back_emf(P, w):
+    """The voltage U [V] at which the machine carries no current at speed w [rad/s]:
+    what its terminals show with the DC link open."""
+    return P.k_a * w                    # T_em = 0 in (2.3)
+
+
+@kernel
 def no_load_speed(P, U_dc):
     return U_dc / P.k_a                  # T_em = 0 in (2.3)
 

@@ -95,6 +95,13 @@ def battery_current(P, X, I_em, U_em, E_oc, R_batt):
 
 
 @kernel
+def back_emf(P, w):
+    """The voltage U [V] at which the machine carries no current at speed w [rad/s]:
+    what its terminals show with the DC link open."""
+    return P.k_e * w                    # U - k_e w = 0 at I = 0 (2.6.3)
+
+
+@kernel
 def no_load_speed(P, U_dc):
     """Steady speed [rad/s] at zero current with U_dc applied."""
     return U_dc / P.k_e                  # U - k_e w = 0 at I = 0 (2.6.3)

@@ -90,6 +90,13 @@ def battery_current(P, X, I_gen, U, E_oc, R_batt):
 
 
 @kernel
+def back_emf(P, w):
+    """The voltage U [V] at which the machine carries no current at speed w [rad/s]:
+    what its terminals show with the DC link open."""
+    return P.k * w                      # k w = U at zero current (2.1)
+
+
+@kernel
 def no_load_speed(P, U_dc):
     """Speed [rad/s] above which the generator delivers current into U_dc."""
     return U_dc / P.k                    # k w = U at zero current (2.1)
