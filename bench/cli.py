@@ -78,8 +78,8 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
                     help="also draw the figures of each scenario's first run (residuals, "
                          "test quantities, candidates: like the spec's Figures 4.7-4.9); the "
                          "delay and detectability figures are always drawn")
-    rp = add("report", "write report.json and report.md of an evaluation folder again from "
-             "its rows (also while the evaluation runs, or after it was stopped)")
+    rp = add("report", "write report.json, report.md and report.html of an evaluation folder "
+             "again from its rows (also while the evaluation runs, or after it was stopped)")
     rp.add_argument("dir", type=Path, metavar="DIR")
 
     st = add("structure", ECU_DIAG_COMMANDS["structure"])
@@ -286,7 +286,7 @@ def _report(args) -> int:
     (args.dir / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
     write_report(rows, failures, args.dir, meta["calibration_seeds"])
     print(f"{len(rows)} rows of {len({r['job'] for r in rows})} of {len(meta['jobs'])} plant "
-          f"runs: written {args.dir}/report.json and report.md")
+          f"runs: written {args.dir}/report.json, report.md and report.html")
     return 0
 
 

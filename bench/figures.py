@@ -92,6 +92,7 @@ def plot_delay_cdfs(by_fault: dict[str, tuple[list[float], list[float], int]], p
     the share of runs that never got there, which its legend counts as "never". A fault
     no run got to is named in its panel with its count."""
     fig, ax = plt.subplots(1, 2, figsize=(13, 4.5), sharey=True)
+    color = {fault: f"C{i % 10}" for i, fault in enumerate(by_fault)}    # one per fault
     for a, k, what in ((ax[0], 0, "detection"), (ax[1], 1, "isolation")):
         never = []
         for fault, runs in by_fault.items():
@@ -99,7 +100,7 @@ def plot_delay_cdfs(by_fault: dict[str, tuple[list[float], list[float], int]], p
             if d:
                 missed = f", never: {n - len(d)}" if len(d) < n else ""
                 a.step([0.0, *d], [0.0, *(np.arange(1, len(d) + 1) / n)], where="post",
-                       label=f"{fault} ({len(d)}/{n}{missed})")
+                       color=color[fault], label=f"{fault} ({len(d)}/{n}{missed})")
             else:
                 never.append(f"{fault}: never ({n} of {n} runs)")
         if never:

@@ -1,6 +1,7 @@
-"""report.md of an evaluation: rates with their bounds, every wrong DTC, delay
-distributions and their CDFs, detectability over fault magnitude, the model mismatch
-each system tolerates, and the per-scenario tables beside the spec's results.
+"""report.md (and report.html, bench.report_html) of an evaluation: rates with their
+bounds, every wrong DTC, delay distributions and their CDFs, detectability over fault
+magnitude, the model mismatch each system tolerates, the run figures, and the
+per-scenario tables beside the spec's results.
 
 Everything here is computed from the rows (report.json); ``truck-bench report DIR``
 writes it again from a report folder's rows without running anything.
@@ -12,6 +13,7 @@ import math
 from pathlib import Path
 
 from bench.evaluate import activation, system_table
+from bench.report_html import write_html
 from bench.stats import upper_bound
 from plant_sim.faults import PARAMETER_FAULTS
 
@@ -230,8 +232,22 @@ def write_report(rows: list[dict], failures: list[dict], report_dir: Path,
                  + "; ".join(f"system {s} on {v} ({c})" for s, v, c in pairs)
                  + " (ecu_diag/pairing.py).", ""]
     md = (head + rates_section(rows) + delay_section(rows, report_dir)
-          + detectability_section(rows, report_dir) + mismatch_section(rows) + tables_section(rows))
-    (report_dir / "report.md").write_text("\n".join(md) + "\n")
+          + detectability_section(rows, report_dir) + mismatch_section(rows)
+          + run_figures_section(report_dir) + tables_section(rows))
+    text = "\n".join(md) + "\n"
+    (report_dir / "report.md").write_text(text)
+    write_html(text, report_dir, "Evaluation of the diagnosis systems")
+
+
+def run_figures_section(report_dir: Path) -> list[str]:
+    """The figures of single runs (evaluate --figures) in the folder, by name."""
+    runs = sorted(p.name for p in report_dir.glob("*_system*_*.png"))
+    if not runs:
+        return []
+    out = ["## Runs", "", "Each scenario's first run (`--figures`): candidates with the "
+           "injected fault marked, residuals, T/J against the threshold, valid flags, and the "
+           "fault, detection, isolation and DTC times.", ""]
+    return out + [f"![{name[:-4]}]({name})" for name in runs] + [""]
 
 
 def _ranges(xs: list[int]) -> str:

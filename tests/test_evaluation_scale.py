@@ -252,3 +252,13 @@ def test_report_rebuilds_the_report_from_the_rows(local):
     assert _rows(report) == rows
     md = (report / "report.md").read_text()
     assert "## False alarms and wrong DTCs" in md and "## Detection and isolation delays" in md
+
+
+def test_report_html_holds_the_tables_and_figures_for_offline_reading(local):
+    import re
+    tmp, _, _ = local
+    page = (tmp / "report" / "report.html").read_text()
+    assert "<table>" in page and "Detection and isolation delays" in page
+    images = re.findall(r'<img[^>]*src="([^"]*)"', page)
+    assert images and all(src.startswith("data:image/png;base64,") for src in images)
+    assert not re.search(r'(src|href)="(https?:)?//', page)        # nothing from the network
