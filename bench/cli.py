@@ -103,6 +103,9 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
 
     from bench.tester import add_arguments as tester_arguments
     tester_arguments(add("tester", ECU_DIAG_COMMANDS["tester"]))
+    from bench.view.server import add_arguments as view_arguments
+    view_arguments(add("view", "the diagnosis on the bus, live in a browser: plant signals, "
+                       "T/J against the thresholds, candidates, DTCs, bus health (docs/view.md)"))
     add("loop", "hub, ECU and plant as three processes on this machine (the arguments "
         "after -- go to plant-sim run); see python -m bench.closed_loop --help")
     cx = add("complexity", "run-time complexity of the diagnosis systems (spec 4.6.1): tests, "
@@ -140,6 +143,11 @@ def build_parser(prog: str = "truck-bench", only: set[str] | None = None) -> arg
                     help="write nothing; exit 1 naming the page whose tables differ from docs/results/")
     dc.add_argument("--root", type=Path, help="the checkout (default: the one this bench is in)")
     return parser
+
+
+def _view(args) -> int:
+    from bench.view.server import run
+    return run(args)
 
 
 def _tester(args) -> int:
@@ -356,7 +364,7 @@ def main(argv: list[str] | None = None, prog: str = "truck-bench") -> int:
     args = build_parser(prog, only).parse_args(argv)
     commands = {"calibrate": _calibrate, "evaluate": _evaluate, "report": _report,
                 "structure": _structure, "complexity": _complexity, "docs": _docs,
-                "equivalence": _equivalence, "tester": _tester}
+                "equivalence": _equivalence, "tester": _tester, "view": _view}
     try:
         return commands[args.command](args)
     except (CalibrationError, OSError, ValueError, BusError) as exc:   # and ScenarioError, StructureError

@@ -90,7 +90,8 @@ def _value(v) -> str:
 DEFAULT_MASK = 0x8F     # testFailed, ...ThisOperationCycle, pending, confirmed, warning
 
 
-def dtcs(client: Client, descriptions: dict[int, str], mask: int, out) -> None:
+def dtcs(client: Client, descriptions: dict[int, str], mask: int, out) -> list[int]:
+    """Print the DTCs with a bit of ``mask``; returns their numbers."""
     r = client.get_dtc_by_status_mask(mask).service_data
     print(f"ECU 0x{diag.ECU_ADDRESS:02X}: {len(r.dtcs)} DTCs with a status bit of mask 0x{mask:02X} "
           f"(status availability mask 0x{r.status_availability.get_byte_as_int():02X})", file=out)
@@ -102,6 +103,7 @@ def dtcs(client: Client, descriptions: dict[int, str], mask: int, out) -> None:
                     for e in ext.extended_data for n in [e.record_number]}
         print("      " + ", ".join(f"{diag.EXTENDED_RECORDS[n][0]} {v}" for n, v in counters.items()),
               file=out)
+    return [d.id for d in r.dtcs]
 
 
 def snapshot(client: Client, dtc: int, descriptions: dict[int, str], out) -> None:
@@ -145,6 +147,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     dt.add_argument("--mask", type=lambda t: int(t, 16), default=DEFAULT_MASK,
                     help=f"status mask, hex (default {DEFAULT_MASK:02X}: failed, pending, confirmed "
                          "or requesting the indicator; FF: every DTC with a bit set)")
+    sub.add_parser("memory", help="every DTC with a status bit, and each one's freeze frames")
     sn = sub.add_parser("snapshot", help="a DTC's freeze frames, with units")
     sn.add_argument("dtc", help="P1A03, P1A03-00 or 1A0300")
     sub.add_parser("clear", help="clear every DTC (0x14 FFFFFF)")
@@ -165,6 +168,9 @@ def run(args, out=sys.stdout) -> int:
         with Client(connection(bus), config=client_config(args.timeout)) as client:
             if args.action == "dtcs":
                 dtcs(client, descriptions, args.mask, out)
+            elif args.action == "memory":
+                for number in dtcs(client, descriptions, 0xFF, out):
+                    snapshot(client, number, descriptions, out)
             elif args.action == "snapshot":
                 snapshot(client, dtc, descriptions, out)
             elif args.action == "clear":

@@ -11,8 +11,8 @@ import j1939
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from j1939.j1939_21 import J1939_21
 
+from bench.view.dm1 import Dm1Receiver
 from ecu_diag.calibration import load_calibration
 from ecu_diag.dem import Dtc
 from ecu_diag.j1939 import J1939Diag, dtc_values
@@ -64,35 +64,6 @@ class Memory:
 
     def occurrences(self, name):
         return OCCURRENCES[name]
-
-
-class CanJ1939:
-    """python-can-j1939's receiving side: its J1939-21 data link layer reassembles the BAM,
-    its Dm1 parses; no ECU thread, no bus. can-j1939 has no DM2 parser; DM2 has DM1's
-    format (J1939-73), so a second Dm1 parser is bound to DM2's PGN."""
-
-    def __init__(self):
-        self.delivered, self.decoded, self._subscribers = [], [], []
-        self.dll = J1939_21(lambda *frame: None, lambda: None, self._deliver, 1, None, None,
-                            lambda address: False)
-        for pgn in (j1939.ParameterGroupNumber.PGN.DM01, j1939.ParameterGroupNumber.PGN.DM02):
-            parser = j1939.Dm1(self)           # a Dm1 asks its CA only to subscribe
-            parser._pgn = pgn
-            parser.subscribe(lambda sa, lamps, dtcs, t, pgn=pgn: self.decoded.append(
-                (pgn, sa, lamps, [(d["spn"], d["fmi"], d["oc"]) for d in dtcs])))
-
-    def subscribe(self, callback):
-        self._subscribers.append(callback)
-
-    def _deliver(self, priority, pgn, sa, dest, timestamp, data):
-        self.delivered.append((pgn, bytes(data)))
-        for callback in self._subscribers:
-            callback(priority, pgn, sa, timestamp, data)
-
-    def feed(self, frames):
-        for f in frames:
-            self.dll.notify(f.arbitration_id, f.data, f.timestamp)
-        return self.decoded
 
 
 def _bam_to_the_end(diag: J1939Diag, first: list, tick: int) -> list[tuple[int, can.Message]]:
@@ -178,7 +149,7 @@ def test_a_late_due_sends_one_packet_and_keeps_the_gap_to_the_next():
 # -- the independent decoder ------------------------------------------------------------
 def test_can_j1939_reassembles_the_bam_and_decodes_19_bit_spns_as_the_dbc_packs_them():
     diag = J1939Diag(DB, TICK_S)
-    rx = CanJ1939()
+    rx = Dm1Receiver()
     decoded = rx.feed(f for _, f in _bam_to_the_end(diag, _dm1(diag, [A, B, C, D], 0), 0))
     assert rx.delivered == [(0xFECA, bytes(LAMP_BYTES + sum((BYTES[d.name] for d in
                                                             (A, B, C, D)), [])))]
@@ -192,7 +163,7 @@ def test_can_j1939_reassembles_the_bam_and_decodes_19_bit_spns_as_the_dbc_packs_
 def test_can_j1939_decodes_the_ecus_single_dm1_frame():
     for d, expected in ((A, [(520192, 31, 1)]), (C, [(524287, 0, 5)]), (None, [(0, 0, 0)])):
         frame = can.Message(arbitration_id=DM1.frame_id, is_extended_id=True, data=_single_dm1(d))
-        assert CanJ1939().feed([frame])[0][3] == expected
+        assert Dm1Receiver().feed([frame])[0][3] == expected
 
 
 @settings(max_examples=100, deadline=None)
@@ -207,7 +178,7 @@ def test_any_dtc_list_round_trips_through_the_dm1_and_can_j1939(raw):
                               data=_single_dm1(dtcs[0] if dtcs else None))]
     else:
         frames = [f for _, f in _bam_to_the_end(diag, first, 0)]
-    (pgn, _, _, decoded), = CanJ1939().feed(frames)
+    (pgn, _, _, decoded), = Dm1Receiver().feed(frames)
     assert pgn == 0xFECA
     assert decoded == ([(spn, fmi, min(max(occ, 1), 126)) for spn, fmi, occ in raw]
                        or [(0, 0, 0)])                        # J1939-73's "no DTC"
@@ -220,7 +191,7 @@ def test_dm2_of_one_previously_active_dtc_is_one_frame_with_bytes_7_8_reserved()
         (frame,) = diag.on_request(_request(0xFECB, dest), 5, Memory(previous=[C]), LAMPS)
         assert frame.arbitration_id == 0x18FECBF9 and frame.timestamp == 5 * TICK_S
         assert list(frame.data) == LAMP_BYTES + BYTES[C.name] + [0xFF, 0xFF]
-        assert CanJ1939().feed([frame])[0][::3] == (0xFECB, [(524287, 0, 5)])
+        assert Dm1Receiver().feed([frame])[0][::3] == (0xFECB, [(524287, 0, 5)])
     (frame,) = diag.on_request(_request(0xFECB), 5, Memory(), LAMPS)
     assert list(frame.data) == LAMP_BYTES + [0, 0, 0, 0, 0xFF, 0xFF]    # no DTC
 
@@ -231,7 +202,7 @@ def test_dm2_of_several_dtcs_is_a_bam_with_dm2s_pgn():
     sent = _bam_to_the_end(diag, first, 40)
     assert list(sent[0][1].data) == [32, 10, 0, 2, 0xFF, 0xCB, 0xFE, 0x00]
     assert [t for t, _ in sent] == [40, 44, 48]
-    (pgn, sa, _, dtcs), = CanJ1939().feed(f for _, f in sent)
+    (pgn, sa, _, dtcs), = Dm1Receiver().feed(f for _, f in sent)
     assert (pgn, sa, dtcs) == (0xFECB, 0xF9, [(628, 2, 1), (520192, 31, 1)])
 
 

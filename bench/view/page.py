@@ -1,0 +1,231 @@
+"""The page one browser gets (a Bokeh document per session): plant signals, each test's
+T/J against its threshold with its validity shaded, the candidates by fault name, the
+DTCs of DM1 (and, on request, the memory by UDS 0x19), the bus's health; with a log,
+play, pause, seek and speed.
+
+Every UPDATE_MS the session takes what is new in the shared ViewState and streams it
+into its sources, which roll over at POINTS: the page's memory stays flat. The newest
+frame timestamp shown goes to the browser too, where the page measures frame to screen
+(window.viewLatency, ms, after the next paint)."""
+
+from __future__ import annotations
+
+import html
+import io
+import threading
+import time
+
+from bokeh.layouts import column, row
+from bokeh.models import (Button, ColumnDataSource, CustomJS, Div, Select, Slider, Span)
+from bokeh.plotting import figure
+
+from bench.view.state import PLANT_SIGNALS, PLANT_SILENT_S, ViewState
+
+UPDATE_MS = 50          # a session's update period [ms]
+POINTS = 3000           # points each of the page's sources keeps
+STEP_POINTS = 200       # at most this many new points per series and update (decimated)
+SPEEDS = ["0.5", "1", "2", "5", "10", "20", "50"]
+LATENCY_JS = """
+const ts = clock.data.ts[clock.data.ts.length - 1];
+requestAnimationFrame(() => {
+    window.viewLatency = window.viewLatency || [];
+    window.viewLatency.push(Date.now() - ts * 1000);
+    if (window.viewLatency.length > 100000) window.viewLatency.shift();
+    window.viewShownStamp = ts;
+});
+"""
+
+
+def _table(rows: list[list[str]], head: list[str]) -> str:
+    cells = "".join(f"<th>{html.escape(h)}</th>" for h in head)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table class='view'><tr>{cells}</tr>{body}</table>"
+
+
+STYLE = ("<style>table.view{border-collapse:collapse;font:13px sans-serif}"
+         "table.view td,table.view th{border:1px solid #bbb;padding:2px 6px}"
+         ".alarm{color:#c00;font-weight:bold}.ok{color:#080}</style>")
+
+
+class Page:
+    def __init__(self, doc, state: ViewState, player=None, tester=None):
+        self.doc, self.state, self.player, self.tester = doc, state, player, tester
+        self.seen: dict[str, int] = {}
+        self.sources: dict[str, ColumnDataSource] = {}
+        self.renderers: dict[str, list] = {}      # series name -> what draws it
+        self.system = None
+        self.head = Div(text="", width=1200)
+        self.plant_div = Div(text="", width=420)
+        self.tests_div = Div(text="", width=420)
+        self.candidates_div = Div(text="", width=420)
+        self.dtcs_div = Div(text="", width=620)
+        self.health_div = Div(text="", width=620)
+        self.memory_div = Div(text="", width=1200)
+        self.clock = ColumnDataSource({"ts": [0.0]})
+        self.clock.js_on_change("streaming", CustomJS(args={"clock": self.clock}, code=LATENCY_JS))
+        speed = self._figure("vehicle speed [km/h]", ["w_w"], height=200)
+        gear = self._figure("gear", ["gear"], height=130, x_range=speed.x_range, step=True)
+        battery = self._figure("battery current [A]", ["I_batt"], height=150, x_range=speed.x_range)
+        tj = self._figure("T / J [-] (threshold: 1)", [f"test{k}_T_over_J" for k in range(1, 9)],
+                          height=260, x_range=speed.x_range, legend=True)
+        tj.add_layout(Span(location=1.0, dimension="width", line_dash="dashed", line_color="black"))
+        valid = figure(title="valid (shaded)", height=170, width=800, x_range=speed.x_range,
+                       tools="xpan,xwheel_zoom,reset")
+        for k in range(1, 9):
+            src = self._source(f"test{k}_valid")
+            src.data = {"t": [], "y": [], "ts": [], "base": []}
+            self.renderers[f"test{k}_valid"] = [valid.varea(
+                x="t", y1="base", y2="y", source=src, fill_alpha=0.5, fill_color=_COLORS[k - 1])]
+        controls = []
+        if player is not None:
+            self.play = Button(label="play", width=80)
+            self.play.on_click(self._toggle)
+            self.seek = Slider(start=0.0, end=max(player.duration_s, 1.0), value=0.0, step=0.1,
+                               title="position [s]", width=600)
+            self.seek.on_change("value_throttled", lambda attr, old, new: player.seek(new))
+            self.speed = Select(title="speed", value=f"{player.speed:g}", options=SPEEDS, width=90)
+            self.speed.on_change("value", lambda attr, old, new: player.set_speed(float(new)))
+            controls = [row(self.play, self.speed, self.seek)]
+        if tester is not None:
+            self.read = Button(label="read the memory (UDS 0x19)", width=240)
+            self.read.on_click(self._read_memory)
+            controls.append(self.read)
+        doc.add_root(column(Div(text=STYLE), self.head, *controls,
+                            row(column(speed, gear, battery, tj, valid),
+                                column(self.plant_div, self.tests_div, self.candidates_div)),
+                            row(self.dtcs_div, self.health_div), self.memory_div))
+        doc.title = "truck-bench view"
+        doc.add_periodic_callback(self.update, UPDATE_MS)
+        self.update()
+
+    def _source(self, name: str) -> ColumnDataSource:
+        src = ColumnDataSource({"t": [], "y": [], "ts": []})
+        self.sources[name] = src
+        self.seen[name] = 0
+        return src
+
+    def _figure(self, title, names, height, x_range=None, step=False, legend=False):
+        kw = {"x_range": x_range} if x_range is not None else {}
+        f = figure(title=title, height=height, width=800, x_axis_label="time [s]",
+                   tools="xpan,xwheel_zoom,reset", **kw)
+        for i, name in enumerate(names):
+            src = self._source(name)
+            draw = f.step if step else f.line
+            label = {"legend_label": name.split("_")[0].replace("test", "T")} if legend else {}
+            self.renderers[name] = [draw(x="t", y="y", source=src, line_width=1.2,
+                                         color=_COLORS[i % len(_COLORS)], **label)]
+        if legend:
+            f.legend.location = "top_left"
+            f.legend.orientation = "horizontal"
+            f.legend.click_policy = "hide"
+        return f
+
+    # -- updates -------------------------------------------------------------------
+    def update(self) -> None:
+        self.state.flush()
+        newest = None
+        with self.state.lock:
+            taken = {name: series.since(self.seen.get(name, 0))
+                     for name, series in self.state.series.items() if name in self.sources}
+            added = {name: self.state.series[name].added for name in taken}
+        for name, points in taken.items():
+            self.seen[name] = added[name]
+            if not points:
+                continue
+            if len(points) > STEP_POINTS:           # decimated, the newest point kept
+                points = points[::-(-len(points) // STEP_POINTS)][:-1] + [points[-1]]
+            t, y, ts = (list(c) for c in zip(*points))
+            data = {"t": t, "y": y, "ts": ts}
+            if name.endswith("_valid"):
+                k = int(name[4:name.index("_")])
+                data = {"t": t, "y": [k - 1 + 0.8 * v for v in y], "ts": ts,
+                        "base": [k - 1.0] * len(t)}
+            self.sources[name].stream(data, rollover=POINTS)
+            newest = max(newest or 0.0, ts[-1])
+        snap = self.state.snapshot(time.time() if self.player is None else None)
+        if snap.system and snap.system != self.system:     # only the system's tests shown
+            self.system = snap.system
+            n = len(self.state.test_names[snap.system])
+            for k in range(1, 9):
+                for what in ("T_over_J", "valid"):
+                    for r in self.renderers[f"test{k}_{what}"]:
+                        r.visible = k <= n
+        self._texts(snap)
+        if newest is not None:
+            self.clock.stream({"ts": [newest]}, rollover=10)
+        if self.player is not None:
+            self.play.label = "pause" if self.player.playing else "play"
+            self.seek.value = round(self.player.position_s, 1)
+
+    def _texts(self, s) -> None:
+        system = f"System {s.system}" if s.system else "no diagnosis system seen yet"
+        tick = f"tick {s.tick} ({s.tick * 0.0125:.1f} s)" if s.tick is not None else "no tick yet"
+        self.head.text = (f"<h2>truck-bench view</h2><b>{html.escape(s.bus)}</b> &middot; "
+                          f"{system} &middot; {tick} &middot; <span data-frames='{s.frames}'>{s.frames}</span> "
+                          f"frames")
+        rows = [[html.escape(PLANT_SIGNALS[k][0]), f"<span data-signal='{k}'>{v:.4g}</span>",
+                 PLANT_SIGNALS[k][1]] for k, v in s.plant.items()]
+        self.plant_div.text = _table(rows, ["plant", "value", "unit"])
+        names = self.state.test_names.get(s.system, [])
+        rows = []
+        for k, x in sorted(s.tests.items()):
+            name = names[k - 1] if k <= len(names) else f"test{k}"
+            alarm = "<span class='alarm'>ALARM</span>" if x["alarm"] else "<span class='ok'>ok</span>"
+            rows.append([name, f"<span data-test='{name}' data-tj='{x['T_over_J']:.3f}'>"
+                               f"{x['T_over_J']:.3f}</span>",
+                         "valid" if x["valid"] else "not valid", alarm])
+        self.tests_div.text = _table(rows, ["test", "T / J", "validity", "alarm"])
+        if s.candidates is None:
+            cand = "no candidates frame yet"
+        elif not s.candidates:
+            cand = "<span data-candidates=''>no fault (empty set)</span>"
+        else:
+            cand = (f"<span data-candidates='{' '.join(s.candidates)}'>"
+                    + ", ".join(f"<b>{html.escape(c)}</b>" for c in s.candidates) + "</span>")
+        self.candidates_div.text = f"<h3>candidates</h3>{cand}"
+        rows = [[f"<span data-dtc='{d.code}'>{d.code}</span>", html.escape(d.description),
+                 str(d.spn), str(d.fmi), str(d.occurrences), "active (in DM1): testFailed"]
+                for d in s.dtcs]
+        lamps = ", ".join(f"{k} {'on' if v == 1 else 'off'}" for k, v in s.lamps.items())
+        table = _table(rows, ["DTC", "description", "SPN", "FMI", "occurrences", "status"])
+        self.dtcs_div.text = (f"<h3>DTCs (DM1)</h3>{table}"
+                              f"<div>lamps: {lamps or 'no DM1 yet'}</div>")
+        h = s.health
+        rows = [[k, f"<span data-health='{k}'>{h[k]}</span>"] for k in h]
+        silent = ""
+        if s.plant_silent_s is not None:
+            lost = " (the ECU's watchdog sees it silent)" if s.plant_silent_s > PLANT_SILENT_S else ""
+            silent = (f"<div data-plant-silent='{s.plant_silent_s:.2f}'>plant frames: last "
+                      f"{s.plant_silent_s:.2f} s ago{lost}</div>")
+        table = _table(rows, ["refused frames / timeouts (ECU)", "count"])
+        self.health_div.text = (f"<h3>bus health</h3>{table}{silent}"
+                                f"<div data-bus-load='{s.bus_load:.4f}'>bus load "
+                                f"{100 * s.bus_load:.1f} % of {self.state.bitrate // 1000} "
+                                f"kbit/s</div>")
+
+    # -- controls ------------------------------------------------------------------
+    def _toggle(self) -> None:
+        if self.player.playing:
+            self.player.pause()
+        else:
+            self.player.play()
+
+    def _read_memory(self) -> None:
+        """The tester's 19 02 and 19 04 through ecu-diag tester's client, off the page's
+        thread; its answer, or its one-line error, shows below."""
+        self.memory_div.text = "<pre>reading the memory by UDS 0x19 ...</pre>"
+
+        def work():
+            out = io.StringIO()
+            try:
+                self.tester(out)
+                text = out.getvalue()
+            except ValueError as exc:
+                text = f"{out.getvalue()}error: {exc}"
+            self.doc.add_next_tick_callback(
+                lambda: setattr(self.memory_div, "text", f"<pre>{html.escape(text)}</pre>"))
+        threading.Thread(target=work, daemon=True).start()
+
+
+_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+           "#7f7f7f"]
