@@ -75,8 +75,25 @@ def _dm1(spn: int, fmi: int, counter: int = 0) -> can.Message:
     return Packer([DM1]).encode(DM1, values, counter)
 
 
+# every data-* attribute on the page, through Bokeh's shadow roots, in one evaluation
+COLLECT_JS = """() => {
+    const out = [];
+    const walk = (root) => root.querySelectorAll("*").forEach((e) => {
+        if (e.shadowRoot) walk(e.shadowRoot);
+        for (const a of e.getAttributeNames())
+            if (a.startsWith("data-")) out.push([a, e.getAttribute(a), e.getAttribute("data-test")]);
+    });
+    walk(document);
+    return out;
+}"""
+
+
+def _attributes(page) -> list[tuple[str, str, str | None]]:
+    return page.evaluate(COLLECT_JS)
+
+
 def _frames(page) -> int:
-    return int(page.locator("[data-frames]").first.get_attribute("data-frames"))
+    return next(int(v) for a, v, _ in _attributes(page) if a == "data-frames")
 
 
 def _caught_up(page, timeout_s: float = 60.0) -> None:
@@ -90,11 +107,10 @@ def _caught_up(page, timeout_s: float = 60.0) -> None:
 
 def _state(page) -> dict:
     """What the page shows: each test's T/J, the candidates, the DTCs."""
-    tj = {e.get_attribute("data-test"): float(e.get_attribute("data-tj"))
-          for e in page.locator("[data-tj]").all()}
-    cand = page.locator("[data-candidates]")
-    return {"tj": tj, "candidates": cand.first.get_attribute("data-candidates") if cand.count() else None,
-            "dtcs": sorted(e.get_attribute("data-dtc") for e in page.locator("[data-dtc]").all())}
+    seen = _attributes(page)
+    return {"tj": {test: float(v) for a, v, test in seen if a == "data-tj"},
+            "candidates": next((v for a, v, _ in seen if a == "data-candidates"), None),
+            "dtcs": sorted(v for a, v, _ in seen if a == "data-dtc")}
 
 
 def test_a_dtc_set_on_the_bus_appears_on_the_page_within_1_s(browser, tmp_path):

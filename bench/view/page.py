@@ -3,8 +3,9 @@ T/J against its threshold with its validity shaded, the candidates by fault name
 DTCs of DM1 (and, on request, the memory by UDS 0x19), the bus's health; with a log,
 play, pause, seek and speed.
 
-Every UPDATE_MS the session takes what is new in the shared ViewState and streams it
-into its sources, which roll over at POINTS: the page's memory stays flat. The newest
+Every UPDATE_MS the session takes the rows that are new in the shared ViewState and
+streams them into its one source, which rolls over at POINTS: the page's memory stays
+flat. The newest
 frame timestamp shown goes to the browser too, where the page measures frame to screen
 (window.viewLatency, ms, after the next paint)."""
 
@@ -19,12 +20,15 @@ from bokeh.layouts import column, row
 from bokeh.models import (Button, ColumnDataSource, CustomJS, Div, Select, Slider, Span)
 from bokeh.plotting import figure
 
-from bench.view.state import PLANT_SIGNALS, PLANT_SILENT_S, ViewState
+from bench.view.state import PLANT_SIGNALS, PLANT_SILENT_S, SERIES, ViewState
 
-UPDATE_MS = 50          # a session's update period [ms]
-POINTS = 3000           # points each of the page's sources keeps
-STEP_POINTS = 200       # at most this many new points per series and update (decimated)
+UPDATE_MS = 100         # a session's update period [ms]
+POINTS = 1500           # rows the page keeps: 37 s at real time (40 rows a second)
+STEP_POINTS = 5         # at most this many new rows per update (decimated): 50 a second
 SPEEDS = ["0.5", "1", "2", "5", "10", "20", "50"]
+NAN = float("nan")
+SERIES_COLUMNS = ("t", "ts", *SERIES)
+COLUMNS = (*SERIES_COLUMNS, *(f"{c}{k}" for k in range(1, 9) for c in ("base", "band")))
 LATENCY_JS = """
 const ts = clock.data.ts[clock.data.ts.length - 1];
 requestAnimationFrame(() => {
@@ -50,9 +54,9 @@ STYLE = ("<style>table.view{border-collapse:collapse;font:13px sans-serif}"
 class Page:
     def __init__(self, doc, state: ViewState, player=None, tester=None):
         self.doc, self.state, self.player, self.tester = doc, state, player, tester
-        self.seen: dict[str, int] = {}
-        self.sources: dict[str, ColumnDataSource] = {}
-        self.renderers: dict[str, list] = {}      # series name -> what draws it
+        self.seen = 0
+        self.source = ColumnDataSource({c: [] for c in COLUMNS})
+        self.renderers: dict[str, list] = {}      # test k's -> what draws it
         self.system = None
         self.head = Div(text="", width=1200)
         self.plant_div = Div(text="", width=420)
@@ -72,10 +76,9 @@ class Page:
         valid = figure(title="valid (shaded)", height=170, width=800, x_range=speed.x_range,
                        tools="xpan,xwheel_zoom,reset")
         for k in range(1, 9):
-            src = self._source(f"test{k}_valid")
-            src.data = {"t": [], "y": [], "ts": [], "base": []}
-            self.renderers[f"test{k}_valid"] = [valid.varea(
-                x="t", y1="base", y2="y", source=src, fill_alpha=0.5, fill_color=_COLORS[k - 1])]
+            self.renderers[k] = self.renderers.get(k, []) + [valid.varea(
+                x="t", y1=f"base{k}", y2=f"band{k}", source=self.source, fill_alpha=0.5,
+                fill_color=_COLORS[k - 1])]
         controls = []
         if player is not None:
             self.play = Button(label="play", width=80)
@@ -98,22 +101,17 @@ class Page:
         doc.add_periodic_callback(self.update, UPDATE_MS)
         self.update()
 
-    def _source(self, name: str) -> ColumnDataSource:
-        src = ColumnDataSource({"t": [], "y": [], "ts": []})
-        self.sources[name] = src
-        self.seen[name] = 0
-        return src
-
     def _figure(self, title, names, height, x_range=None, step=False, legend=False):
         kw = {"x_range": x_range} if x_range is not None else {}
         f = figure(title=title, height=height, width=800, x_axis_label="time [s]",
                    tools="xpan,xwheel_zoom,reset", **kw)
         for i, name in enumerate(names):
-            src = self._source(name)
             draw = f.step if step else f.line
             label = {"legend_label": name.split("_")[0].replace("test", "T")} if legend else {}
-            self.renderers[name] = [draw(x="t", y="y", source=src, line_width=1.2,
-                                         color=_COLORS[i % len(_COLORS)], **label)]
+            r = draw(x="t", y=name, source=self.source, line_width=1.2,
+                     color=_COLORS[i % len(_COLORS)], **label)
+            if name.startswith("test"):
+                self.renderers.setdefault(int(name[4:name.index("_")]), []).append(r)
         if legend:
             f.legend.location = "top_left"
             f.legend.orientation = "horizontal"
@@ -123,36 +121,26 @@ class Page:
     # -- updates -------------------------------------------------------------------
     def update(self) -> None:
         self.state.flush()
-        newest = None
         with self.state.lock:
-            taken = {name: series.since(self.seen.get(name, 0))
-                     for name, series in self.state.series.items() if name in self.sources}
-            added = {name: self.state.series[name].added for name in taken}
-        for name, points in taken.items():
-            self.seen[name] = added[name]
-            if not points:
-                continue
-            if len(points) > STEP_POINTS:           # decimated, the newest point kept
-                points = points[::-(-len(points) // STEP_POINTS)][:-1] + [points[-1]]
-            t, y, ts = (list(c) for c in zip(*points))
-            data = {"t": t, "y": y, "ts": ts}
-            if name.endswith("_valid"):
-                k = int(name[4:name.index("_")])
-                data = {"t": t, "y": [k - 1 + 0.8 * v for v in y], "ts": ts,
-                        "base": [k - 1.0] * len(t)}
-            self.sources[name].stream(data, rollover=POINTS)
-            newest = max(newest or 0.0, ts[-1])
+            rows = self.state.series.since(self.seen)
+            self.seen = self.state.series.added
+        if len(rows) > STEP_POINTS:                 # decimated, the newest row kept
+            rows = rows[::-(-len(rows) // STEP_POINTS)][:-1] + [rows[-1]]
+        if rows:
+            data = {c: [r.get(c, NAN) for r in rows] for c in SERIES_COLUMNS}
+            for k in range(1, 9):                   # the validity bands, test k in [k-1, k)
+                data[f"base{k}"] = [k - 1.0] * len(rows)
+                data[f"band{k}"] = [k - 1 + 0.8 * r.get(f"test{k}_valid", 0.0) for r in rows]
+            self.source.stream(data, rollover=POINTS)
+            self.clock.stream({"ts": [rows[-1]["ts"]]}, rollover=10)
         snap = self.state.snapshot(time.time() if self.player is None else None)
         if snap.system and snap.system != self.system:     # only the system's tests shown
             self.system = snap.system
             n = len(self.state.test_names[snap.system])
-            for k in range(1, 9):
-                for what in ("T_over_J", "valid"):
-                    for r in self.renderers[f"test{k}_{what}"]:
-                        r.visible = k <= n
+            for k, renderers in self.renderers.items():
+                for r in renderers:
+                    r.visible = k <= n
         self._texts(snap)
-        if newest is not None:
-            self.clock.stream({"ts": [newest]}, rollover=10)
         if self.player is not None:
             self.play.label = "pause" if self.player.playing else "play"
             self.seek.value = round(self.player.position_s, 1)
@@ -161,8 +149,8 @@ class Page:
         system = f"System {s.system}" if s.system else "no diagnosis system seen yet"
         tick = f"tick {s.tick} ({s.tick * 0.0125:.1f} s)" if s.tick is not None else "no tick yet"
         self.head.text = (f"<h2>truck-bench view</h2><b>{html.escape(s.bus)}</b> &middot; "
-                          f"{system} &middot; {tick} &middot; <span data-frames='{s.frames}'>{s.frames}</span> "
-                          f"frames")
+                          f"{system} &middot; {tick} &middot; "
+                          f"<span data-frames='{s.frames}'>{s.frames}</span> frames")
         rows = [[html.escape(PLANT_SIGNALS[k][0]), f"<span data-signal='{k}'>{v:.4g}</span>",
                  PLANT_SIGNALS[k][1]] for k, v in s.plant.items()]
         self.plant_div.text = _table(rows, ["plant", "value", "unit"])

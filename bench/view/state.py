@@ -5,8 +5,8 @@ reassembly; the bus's health.
 Frames come in at any rate (an accelerated run sends 20 times more than a real one): each
 is only kept as its message's latest raw frame, and ``flush`` (every FLUSH_S of the
 frames' own time) decodes those that changed into one point each, so the work and the
-memory per second are bounded by the display, not by the bus. Every series is a ring
-buffer of SERIES_POINTS points: memory stays flat over any run. J1939 transport frames
+memory per second are bounded by the display, not by the bus. The series are one ring
+buffer of SERIES_POINTS rows: memory stays flat over any run. J1939 transport frames
 are never decimated: a BAM is reassembled from all of them.
 
 It knows the diagnosis through the frames and the calibration's names: a system's fault
@@ -29,7 +29,7 @@ from truckbus.busload import frame_bits
 from truckbus.dbc import load_database
 
 FLUSH_S = 0.025             # frames' time between two decodes of the latest frames [s]
-SERIES_POINTS = 4000        # points kept of each series (20 min at FLUSH_S 0.3 s apart)
+SERIES_POINTS = 4000        # rows of the series kept (100 s of frames at FLUSH_S)
 LOAD_WINDOW_S = 1.0         # the bus load's window [s]
 PLANT_SILENT_S = 3.5 * 0.0125   # the ECU's watchdog timeout: 3.5 ticks [s]
 TICK_S = 0.0125             # the plant's tick (the DBC's 12.5 ms cycle) [s]
@@ -37,24 +37,29 @@ PLANT_SIGNALS = {           # what the page shows of the plant: DBC signal -> (l
     "w_w": ("vehicle speed", "km/h"), "gear": ("gear", ""), "SoC_est": ("SoC estimate", ""),
     "U_batt_a": ("battery voltage", "V"), "I_batt": ("battery current", "A"),
     "T_em": ("EM torque", "N m"), "T_ice_req": ("engine torque request", "N m")}
+# what the page plots, by DBC signal: the plant's (the wheel speed shown as the vehicle's,
+# in km/h) and each test's T/J, valid and alarm
+SERIES = (*PLANT_SIGNALS, *(f"test{k}_{what}" for k in range(1, 9)
+                            for what in ("T_over_J", "valid", "alarm")))
 HEALTH = ("bad_crc", "bad_counter", "bad_dlc", "unknown_id", "out_of_range", "timeouts")
 
 
-class Series:
-    """A ring buffer of (time [s], value, frame timestamp [s]) and how many were ever
-    added, so a reader takes what is new since it last looked."""
+class Rows:
+    """A ring buffer of rows, one per decode: {"t": time [s], "ts": the newest frame's
+    timestamp [s], series name: value}; and how many were ever added, so a reader takes
+    what is new since it last looked."""
 
     def __init__(self, points: int = SERIES_POINTS):
-        self.points: deque = deque(maxlen=points)
+        self.rows: deque = deque(maxlen=points)
         self.added = 0
 
-    def add(self, t: float, value: float, stamp: float) -> None:
-        self.points.append((t, value, stamp))
+    def add(self, row: dict) -> None:
+        self.rows.append(row)
         self.added += 1
 
-    def since(self, seen: int) -> list:
-        new = min(self.added - seen, len(self.points))
-        return list(self.points)[len(self.points) - new:] if new > 0 else []
+    def since(self, seen: int) -> list[dict]:
+        new = min(self.added - seen, len(self.rows))
+        return [self.rows[i] for i in range(len(self.rows) - new, len(self.rows))] if new > 0 else []
 
 
 @dataclass
@@ -88,6 +93,7 @@ class ViewState:
         self.db = db or load_database()
         cal = calibration or load_calibration()
         self.r_w = cal["model"]["driveline"]["r_w"]
+        self._scale = {name: 3.6 * self.r_w if name == "w_w" else 1.0 for name in SERIES}
         self.faults = {n: cal[f"system{n}"]["faults"] for n in (1, 2, 3)}
         self.test_names = {n: list(cal[f"system{n}"]["tests"]) for n in (1, 2, 3)}
         self.by_spn = {(d["spn"], d["fmi"]): d for d in cal["dtc"].values()}
@@ -104,7 +110,7 @@ class ViewState:
             self._dm1 = Dm1Receiver()
             self._dm1_seen = 0
             self.values: dict[str, dict] = {}       # message name -> decoded signals
-            self.series: dict[str, Series] = {}
+            self.series = Rows()
             self.tick: int | None = None
             self.dtcs: list[Dtc] = []
             self.lamps: dict[str, int] = {}
@@ -153,20 +159,10 @@ class ViewState:
             if "tick" in values:
                 self.tick = int(values["tick"])
         self._changed.clear()
-        t = (self.tick or 0) * TICK_S
-        for name, (signal, scale) in self._plotted().items():
-            value = self._value(signal)
-            if value is not None:
-                self.series.setdefault(name, Series()).add(t, value * scale, now)
-
-    def _plotted(self) -> dict[str, tuple[str, float]]:
-        """Series name -> (signal, scale): the plant's signals and each test's T/J,
-        valid and alarm."""
-        out = {s: (s, 3.6 * self.r_w if s == "w_w" else 1.0) for s in PLANT_SIGNALS}
-        for k in range(1, 9):
-            for what in ("T_over_J", "valid", "alarm"):
-                out[f"test{k}_{what}"] = (f"test{k}_{what}", 1.0)
-        return out
+        row = {name: value * self._scale[name] for name in SERIES
+               if (value := self._value(name)) is not None}
+        if row:
+            self.series.add({"t": (self.tick or 0) * TICK_S, "ts": now, **row})
 
     def _value(self, signal: str) -> float | None:
         for values in self.values.values():
@@ -204,9 +200,8 @@ class ViewState:
                                 "alarm": bool(self._value(f"test{k}_alarm"))}
             health = {k: int(self.values[m][k]) for m in ("ECU_HEALTH_1", "ECU_HEALTH_2")
                       if m in self.values for k in HEALTH if k in self.values[m]}
-            plant = {s: v for s in PLANT_SIGNALS if (v := self._value(s)) is not None}
-            if "w_w" in plant:
-                plant["w_w"] *= 3.6 * self.r_w
+            plant = {s: v * self._scale[s] for s in PLANT_SIGNALS
+                     if (v := self._value(s)) is not None}
             silent = None
             if wall is not None and self._last_plant is not None:
                 silent = max(0.0, wall - self._last_plant)
