@@ -158,6 +158,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_loop.py --duration 600 --repeat 3 --json out/bench/loop.json
 	$(BIN)/python benchmarks/bench_loop.py --realtime --duration 60 --json out/bench/loop_realtime.json
 	$(BIN)/python benchmarks/bench_hub.py --json out/bench/hub.json
+	$(BIN)/python benchmarks/bench_view.py --json out/bench/view.json
 	$(BIN)/truck-bench complexity --json out/bench/complexity.json
 	$(BIN)/python benchmarks/bench_evaluate.py --json out/bench/evaluate.json
 	$(BIN)/python benchmarks/bench_dask.py --json out/bench/dask.json

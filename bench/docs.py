@@ -39,8 +39,8 @@ ROW_KEYS = ("study", "system", "scenario", "fault", "seed", "fault_time_s", "det
 # the studies of plans/statistics.toml the per-system tables and the headline come from
 FAULT_FREE, DELAYS = "fault_free_ftp75", "delays"
 FAULT_FREE_ROBUST = "fault_free_ftp75_robust"     # the diagnosis as shipped, at scale
-BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "hub", "complexity", "evaluate",
-                   "dask")
+BENCHMARK_KINDS = ("plant", "ecu", "loop", "loop_realtime", "hub", "view", "complexity",
+                   "evaluate", "dask")
 
 
 # -- what the benchmarks write ----------------------------------------------------------
@@ -515,6 +515,23 @@ def benchmarks(bench: dict | None) -> str:
                     f"for it; "
                     f"{h['plant_frames']} plant frames in {h['wall_s']:.0f} s, ECU got "
                     f"{h['ecu_ticks']} of {h['ticks']} ticks | {h['target']} |")
+    if "view" in bench:
+        v = bench["view"]
+        rt, acc, base = v["real_time"], v["accelerated"], v["baseline"]
+        pages = "; ".join(f"p50 {x['p50']:.0f} ms, p99 {x['p99']:.0f} ms, max {x['max']:.0f} ms"
+                          for x in rt["latency_ms"])
+        rows.append(f"| `truck-bench view` in chromium, real time, {rt['seconds']:.0f} s of FTP75, "
+                    f"{rt['pages']} browsers at once (`bench_view.py`) | frame to screen, each "
+                    f"browser: {pages} | p99 ≤ 250 ms |")
+        rows.append(f"| the view followed an accelerated run of {acc['sim_time_s']:.0f} s (FTP75 "
+                    f"twice; `bench_view.py`) | {acc['realtime_factor']:.1f}× real time with it, "
+                    f"{base['realtime_factor']:.1f}× without it in the same run; {acc['stalled']} "
+                    f"stalled; the page counted {acc['page_frames']} of "
+                    f"{acc['plant_frames'] + acc['ecu_frames']} frames and showed the last "
+                    f"{acc['catch_up_s']:.1f} s after the ECU stopped; the view's RSS "
+                    f"{acc['view_rss_mb']['start']:.0f} → {acc['view_rss_mb']['peak']:.0f} MB at most, "
+                    f"the page's JS heap {acc['page_heap_mb']['start']:.1f} → "
+                    f"{acc['page_heap_mb']['peak']:.1f} MB at most | no stall, every frame, flat |")
     if "evaluate" in bench:
         ev = bench["evaluate"]
         t = ev["targets"]

@@ -1,6 +1,7 @@
 """The four parts and their one direction of dependence: truckbus <- plant_sim, ecu_diag
 <- bench. The ECU's run time (``ecu-diag run`` and ``replay``) loads neither the plant,
-nor the bench, nor their libraries; measured in a fresh interpreter, not by grep."""
+nor the bench (its live view among it), nor their libraries; measured in a fresh
+interpreter, not by grep."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ MAY_IMPORT = {"truckbus": set(), "plant_sim": {"truckbus"}, "ecu_diag": {"truckb
 # the one arrow upwards: ecu-diag's off-board sub-commands load the bench when asked for
 LAZY = {("ecu_diag/cli.py", "bench")}
 NOT_AT_RUN_TIME = ("plant_sim", "bench", "faultdiagnosistoolbox", "sympy", "matplotlib",
-                   "scipy", "numpy", "numba")
+                   "scipy", "numpy", "numba", "bokeh", "tornado", "j1939", "markdown")
 
 
 def _imports(path: Path) -> list[tuple[str, bool]]:
@@ -108,3 +109,16 @@ def test_off_board_commands_still_answer_under_ecu_diag():
     p = subprocess.run([sys.executable, "-m", "ecu_diag", "calibrate", "--help"], capture_output=True,
                        text=True, timeout=60, cwd=ROOT)
     assert p.returncode == 0 and "usage: ecu-diag calibrate" in p.stdout and "--shipped" in p.stdout
+
+
+def test_the_live_view_is_off_board():
+    """bench.view is the bench's: no module of the on-board packages, nor of the plant or
+    the bus contract, imports it, at module level or inside a function."""
+    for part in ("truckbus", "plant_sim", "ecu_diag"):
+        for path in (ROOT / part).rglob("*.py"):
+            if "__pycache__" in path.parts:
+                continue
+            tree = ast.parse(path.read_text())
+            names = [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+            names += [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+            assert not [m for m in names if m.startswith("bench.view")], path

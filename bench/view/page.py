@@ -23,14 +23,14 @@ from bokeh.plotting import figure
 from bench.view.state import PLANT_SIGNALS, PLANT_SILENT_S, SERIES, ViewState
 
 UPDATE_MS = 100         # a session's update period [ms]
-POINTS = 1500           # rows the page keeps: 37 s at real time (40 rows a second)
-STEP_POINTS = 5         # at most this many new rows per update (decimated): 50 a second
+POINTS = 600            # rows the page keeps: 60 s at 10 rows a second
+STEP_POINTS = 1         # new rows a page takes per update (the newest): 10 a second
 SPEEDS = ["0.5", "1", "2", "5", "10", "20", "50"]
 NAN = float("nan")
 SERIES_COLUMNS = ("t", "ts", *SERIES)
 COLUMNS = (*SERIES_COLUMNS, *(f"{c}{k}" for k in range(1, 9) for c in ("base", "band")))
 LATENCY_JS = """
-const ts = clock.data.ts[clock.data.ts.length - 1];
+const ts = Number(cb_obj.text);
 requestAnimationFrame(() => {
     window.viewLatency = window.viewLatency || [];
     window.viewLatency.push(Date.now() - ts * 1000);
@@ -65,8 +65,8 @@ class Page:
         self.dtcs_div = Div(text="", width=620)
         self.health_div = Div(text="", width=620)
         self.memory_div = Div(text="", width=1200)
-        self.clock = ColumnDataSource({"ts": [0.0]})
-        self.clock.js_on_change("streaming", CustomJS(args={"clock": self.clock}, code=LATENCY_JS))
+        self.clock = Div(text="", visible=False)       # the newest frame's timestamp shown
+        self.clock.js_on_change("text", CustomJS(code=LATENCY_JS))
         speed = self._figure("vehicle speed [km/h]", ["w_w"], height=200)
         gear = self._figure("gear", ["gear"], height=130, x_range=speed.x_range, step=True)
         battery = self._figure("battery current [A]", ["I_batt"], height=150, x_range=speed.x_range)
@@ -93,7 +93,7 @@ class Page:
             self.read = Button(label="read the memory (UDS 0x19)", width=240)
             self.read.on_click(self._read_memory)
             controls.append(self.read)
-        doc.add_root(column(Div(text=STYLE), self.head, *controls,
+        doc.add_root(column(Div(text=STYLE), self.clock, self.head, *controls,
                             row(column(speed, gear, battery, tj, valid),
                                 column(self.plant_div, self.tests_div, self.candidates_div)),
                             row(self.dtcs_div, self.health_div), self.memory_div))
@@ -132,7 +132,7 @@ class Page:
                 data[f"base{k}"] = [k - 1.0] * len(rows)
                 data[f"band{k}"] = [k - 1 + 0.8 * r.get(f"test{k}_valid", 0.0) for r in rows]
             self.source.stream(data, rollover=POINTS)
-            self.clock.stream({"ts": [rows[-1]["ts"]]}, rollover=10)
+            self.clock.text = repr(rows[-1]["ts"])
         snap = self.state.snapshot(time.time() if self.player is None else None)
         if snap.system and snap.system != self.system:     # only the system's tests shown
             self.system = snap.system
