@@ -61,6 +61,7 @@ FLOAT_TOL = {
 # solve2 in float: |d theta| within FLOAT_SOLVE2 times the system's condition of the
 # largest |theta| (on systems of condition at most 1e4): 9.2e-8 measured
 FLOAT_SOLVE2 = 3e-7
+FLT_MIN = 1.1754943508222875e-38        # float's smallest normal number
 
 
 def f32(x: float) -> float:
@@ -501,7 +502,7 @@ def test_solve2_equals_the_pythons(cores, numeric):
     summed) included: the double build the Python's theta, or None, exactly; the float
     build the same for a system of condition at most 1e4, and within FLOAT_SOLVE2 times the
     condition of the largest |theta| (its inputs rounded to float, the Python's then solved
-    in double)."""
+    in double), where neither the sums nor theta are subnormal in float."""
     core = cores[numeric]
     rd = float if numeric == "double" else f32
     row = st.tuples(*(reals(numeric, -1e4, 1e4) for _ in range(3)))
@@ -524,6 +525,8 @@ def test_solve2_equals_the_pythons(cores, numeric):
         if cond > 1e4 or py is None or c is None:
             assume(False)            # near singular: float's decision is float's own
         big = max(map(abs, py))
+        if 0.0 < big < FLT_MIN or 0.0 < min(abs(v) for v in S + Sr if v) < FLT_MIN:
+            assume(False)            # float's subnormals carry fewer than its 24 bits
         d = max(abs(x - y) for x, y in zip(c, py)) / (big * cond) if big else 0.0
         worst[0] = max(worst[0], d)
         assert d <= FLOAT_SOLVE2, (S, Sr, c, py, cond)
