@@ -14,8 +14,8 @@ from pathlib import Path
 
 from ecu_diag.calibration import DEFAULT as SHIPPED_CALIBRATION
 from ecu_diag.calibration import CalibrationError, load_calibration
-from ecu_diag.cli import OFF_BOARD as ECU_DIAG_COMMANDS     # the sub-commands ecu-diag forwards
 from ecu_diag.core import CORES
+from ecu_diag.off_board import OFF_BOARD as ECU_DIAG_COMMANDS     # ecu-diag forwards them
 from truckbus.bus import BusError
 
 

@@ -2,7 +2,7 @@
 committed inputs in docs/results/.
 
 - ``docs/results/evaluation.json``: the rows of an ``ecu-diag evaluate`` report.json of
-  ``plans/statistics.toml`` (a row per run, bench.evaluate.summarize, without the
+  ``plans/statistics.toml`` (a row per run, bench.summary.summarize, without the
   scenario tables, which each row's draw states); the tables are bench.evaluate's and
   bench.report's own.
 - ``docs/results/robustness.json``: the same, of ``plans/robustness.toml`` (robust and
@@ -159,7 +159,7 @@ def _studies_caption(rows: list[dict]) -> str:
 
 
 def evaluation_system(rows: list[dict] | None, system: int) -> str:
-    from bench.evaluate import activation, system_table
+    from bench.summary import activation, system_table
     if rows is None:
         return _no_evaluation()
     paper = _paper_rows(rows)
@@ -223,7 +223,7 @@ def _arrow(robust: str, nominal: str) -> str:
 
 def paired(robustness: list[dict] | None) -> str:
     """Robust against the spec's tests on the very runs both made (``draw_name``)."""
-    from bench.report import distribution
+    from bench.summary import distribution
     if robustness is None:
         return _no_evaluation(ROBUSTNESS)
     pairs = _pairs(robustness)
@@ -268,7 +268,7 @@ def _by_configuration(rows: list[dict]) -> dict[tuple, list[dict]]:
 
 
 def _delays(rows: list[dict]) -> str:
-    from bench.report import distribution
+    from bench.summary import distribution
     fr = [r for r in rows if r["fault"] is not None]
     if not fr:
         return "–"
@@ -329,7 +329,7 @@ def road_headline(rows: list[dict] | None) -> str:
 def road_faults(rows: list[dict] | None) -> str:
     """Per fault: the share of its runs isolated and the median delay, each configuration
     side by side."""
-    from bench.report import distribution
+    from bench.summary import distribution
     if rows is None:
         return _no_evaluation(ROAD_RESULTS)
     groups = _by_configuration(rows)
@@ -400,7 +400,7 @@ def _shipped_line(rows: list[dict]) -> str:
 
 def headline(rows: list[dict] | None, bench: dict | None,
              robustness: list[dict] | None = None) -> str:
-    from bench.report import distribution
+    from bench.summary import distribution
     from bench.stats import upper_bound
     lines = ["| system | fault-free FTP75 runs with a false alarm | runs with a wrong DTC (of "
              "these and the fault runs) | faults isolated in ≥ 90 % of runs | median isolation "
@@ -517,21 +517,30 @@ def benchmarks(bench: dict | None) -> str:
                     f"{h['ecu_ticks']} of {h['ticks']} ticks | {h['target']} |")
     if "view" in bench:
         v = bench["view"]
-        rt, acc, base = v["real_time"], v["accelerated"], v["baseline"]
-        pages = "; ".join(f"p50 {x['p50']:.0f} ms, p99 {x['p99']:.0f} ms, max {x['max']:.0f} ms"
-                          for x in rt["latency_ms"])
-        rows.append(f"| `truck-bench view` in chromium, real time, {rt['seconds']:.0f} s of FTP75, "
-                    f"{rt['pages']} browsers at once (`bench_view.py`) | frame to screen, each "
-                    f"browser: {pages} | p99 ≤ 250 ms |")
+        acc, base, log = v["accelerated"], v["baseline"], v["playback"]
+        for rt in v["real_time"]:
+            p99 = ", ".join(f"{x['p99']:.0f}" for x in rt["oldest_ms"])
+            newest = ", ".join(f"{x['p99']:.0f}" for x in rt["latency_ms"])
+            rows.append(f"| `truck-bench view` in chromium, real time, {rt['seconds']:.0f} s of "
+                        f"FTP75, {rt['pages']} browser{'s at once' if rt['pages'] > 1 else ''} "
+                        f"(`bench_view.py`) | frame to screen p99 {p99} ms (the oldest frame of "
+                        f"an update), {newest} ms (the newest) | "
+                        + ("p99 ≤ 250 ms |" if rt["pages"] == 1 else "several at once, each bounded |"))
         rows.append(f"| the view followed an accelerated run of {acc['sim_time_s']:.0f} s (FTP75 "
                     f"twice; `bench_view.py`) | {acc['realtime_factor']:.1f}× real time with it, "
                     f"{base['realtime_factor']:.1f}× without it in the same run; {acc['stalled']} "
-                    f"stalled; the page counted {acc['page_frames']} of "
+                    f"stalled, the senders held back {acc['held_back']} times; frame to screen "
+                    f"p99 {acc['oldest_ms']['p99']:.0f} ms; the page counted {acc['page_frames']} of "
                     f"{acc['plant_frames'] + acc['ecu_frames']} frames and showed the last "
                     f"{acc['catch_up_s']:.1f} s after the ECU stopped; the view's RSS "
                     f"{acc['view_rss_mb']['start']:.0f} → {acc['view_rss_mb']['peak']:.0f} MB at most, "
                     f"the page's JS heap {acc['page_heap_mb']['start']:.1f} → "
-                    f"{acc['page_heap_mb']['peak']:.1f} MB at most | no stall, every frame, flat |")
+                    f"{acc['page_heap_mb']['peak']:.1f} MB at most | no stall, never held back, "
+                    f"every frame, flat |")
+        rows.append(f"| that run's log ({log['log_frames']} frames) played by the view as a "
+                    f"{log['pace']:g}× run (`bench_view.py`) | {log['wall_s']:.1f} s "
+                    f"(due {log['due_s']:.1f} s); the page counted {log['page_frames']} frames | "
+                    f"on time, every frame |")
     if "evaluate" in bench:
         ev = bench["evaluate"]
         t = ev["targets"]

@@ -19,7 +19,7 @@ MARKS = (("fault", "C3", "-"), ("detected", "C1", "--"), ("isolated", "C2", "--"
 
 
 def run_marks(row: dict, dtcs: list[dict]) -> dict[str, float]:
-    """The times of MARKS in one run, from its evaluation row (bench.evaluate.summarize)
+    """The times of MARKS in one run, from its evaluation row (bench.summary.summarize)
     and its DTCs' events: those the run reached."""
     fault = row.get("fault")
     times = {"fault": row.get("fault_time_s"), "detected": row.get("detection_time_s"),

@@ -9,10 +9,9 @@ writes it again from a report folder's rows without running anything.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-from bench.evaluate import activation, system_table
+from bench.summary import activation, delays, distribution, system_table
 from bench.report_html import write_html
 from bench.stats import upper_bound
 from plant_sim.faults import PARAMETER_FAULTS
@@ -26,27 +25,6 @@ def _rate(k: int, n: int) -> str:
 
 def _s(x) -> str:
     return f"{x:.2f} s" if x is not None else "never"
-
-
-def delays(rows: list[dict], key: str) -> list[float]:
-    """Delays after the fault of the rows that reached ``key`` (detection or isolation)."""
-    return sorted(r[key] - r["fault_time_s"] for r in rows if r[key] is not None)
-
-
-def _rank(d: list[float], q: float) -> float:
-    """The nearest-rank q-quantile of sorted ``d`` (no interpolation: inf stays inf)."""
-    return d[max(0, math.ceil(q * len(d)) - 1)]
-
-
-def distribution(rows: list[dict], key: str) -> tuple[int, float | None, float | None, float | None]:
-    """(runs that reached ``key``, median, 90th percentile, worst) of the delay over all
-    runs, a run that never got there counting as an infinite delay (None: inf)."""
-    d = delays(rows, key)
-    full = d + [math.inf] * (len(rows) - len(d))
-    if not full:
-        return 0, None, None, None
-    out = [_rank(full, 0.5), _rank(full, 0.9), full[-1]]
-    return len(d), *(None if math.isinf(x) else x for x in out)
 
 
 def fault_size(fault: str, magnitude: float) -> float:

@@ -20,6 +20,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from bench.plan import Job
+from bench.summary import summarize
 
 
 def job_calibration(job: Job, calibration: dict) -> dict:
@@ -42,7 +43,6 @@ def run_job(job: Job, calibration: dict) -> dict:
     {"rows": [...], "traces": {...}}, the traces only of a job that draws figures. A
     system that does not apply to the vehicle's concept (ecu_diag.pairing) gets a row
     marked ``"applicable": false`` and no run."""
-    from bench.evaluate import summarize
     from bench.loop import run_batch, run_shared
     from ecu_diag.pairing import applies
     sc = job.build()

@@ -9,25 +9,8 @@ from pathlib import Path
 
 from ecu_diag.calibration import CalibrationError, load_calibration
 from ecu_diag.core import CORES
+from ecu_diag.off_board import OFF_BOARD
 from truckbus.dbc import DbcError, load_database
-
-
-# Off-board sub-commands: the bench runs them (it drives the plant); loaded only for them,
-# so that run and replay never load the plant, the bench or their libraries
-OFF_BOARD = {
-    "calibrate": "derive each test's CUSUM offset and threshold from fault-free runs on the "
-                 "calibration seeds (off-board tool)",
-    "evaluate": "run an evaluation plan, or scenarios, through plant, frame path and ECU for "
-                "each system and seed, here or on a Dask cluster, resuming from the rows "
-                "already done; write report.json, report.md, figures (off-board tool)",
-    "tester": "a UDS tester on ISO-TP (udsoncan): read the DTCs with their status bits, "
-              "counters and freeze frames, clear them, read live data, change the session "
-              "(off-board tool)",
-    "structure": "structural analysis of the truck model with the Fault Diagnosis Toolbox: "
-                 "MSOs, isolability, sensor placement; --road unknown takes the road grade and "
-                 "the load as unknown; --concepts compares the vehicle concepts (off-board "
-                 "design tool)",
-}
 
 
 def _off_board(argv: list[str]) -> int:

@@ -53,13 +53,16 @@ def em_speed(U_filt: float, I_em: float, R_em: float, inv_k_a: float) -> float:
 
 def battery_current_of_em(I_em: float, U_filt: float, U_batt: float, U_min: float,
                           I_max: float) -> float:
-    """(2.4): I_batt = I_em |U_filt| / max(U_min, U_batt), within (3.5)'s |I_batt| <= I_max [A]."""
-    return _clip(I_em * abs(U_filt) / max(U_min, U_batt), -I_max, I_max)
+    """(2.4): I_batt = I_em |U_filt| / max(U_min, U_batt), within (3.5)'s |I_batt| <= I_max
+    [A]; 0 where that voltage is not above 0 (or is NaN)."""
+    U = U_batt if U_batt > U_min else U_min
+    I = I_em * abs(U_filt) / U if U > 0.0 else 0.0
+    return _clip(I, -I_max, I_max)
 
 
 def em_current_of_battery(I_batt: float, U_batt: float, U_filt_abs: float) -> float:
-    """(2.4) solved for I_em: I_batt U_batt / |U_filt| [A], with |U_filt| > 0 given."""
-    return I_batt * U_batt / U_filt_abs
+    """(2.4) solved for I_em: I_batt U_batt / |U_filt| [A]; 0 where |U_filt| is not above 0."""
+    return I_batt * U_batt / U_filt_abs if U_filt_abs > 0.0 else 0.0
 
 
 def battery_voltage(E_oc: float, R_pack: float, I_batt: float) -> float:
@@ -76,9 +79,10 @@ def battery_current(P: float, E_oc: float, R_pack: float, U_min: float, I_max: f
     """I_batt with I (E_oc - R_pack I) = P [A]: (2.4) with U_batt from the battery, as
     the power I_em |U_filt| = I_batt U_batt. It takes the root near P / E_oc, or, with no
     real root, the current of the largest power, E_oc / 2 R_pack. The result is clipped to
-    |I_batt| <= I_max, as (3.5) does without limiting the torque."""
+    |I_batt| <= I_max, as (3.5) does without limiting the torque; 0 below a U_min not
+    above 0."""
     if E_oc <= U_min:
-        I = P / U_min
+        I = P / U_min if U_min > 0.0 else 0.0
     else:
         disc = E_oc * E_oc - 4.0 * R_pack * P
         I = E_oc / (2.0 * R_pack) if disc < 0.0 else 2.0 * P / (E_oc + math.sqrt(disc))
@@ -174,8 +178,9 @@ def root_discriminant(h: float, P: float, sign: int) -> float:
 
 
 def em_current_root(h: float, disc: float, sign: int) -> float:
-    """(4.8)'s outer sign: I_em = -h + sign sqrt(disc) [A], for disc > 0."""
-    root = math.sqrt(disc)
+    """(4.8)'s outer sign: I_em = -h + sign sqrt(disc) [A], for disc > 0 (a negative disc
+    taken as 0)."""
+    root = math.sqrt(0.0 if disc < 0.0 else disc)
     return -h + root if sign > 0 else -h - root
 
 

@@ -14,8 +14,8 @@ import numpy as np
 from plant_sim.params import DATA
 
 BUILTIN = ("ftp75", "eudc")
-UDDS_DURATION_S = 1369.0   # NOTES.md: UDDS is 1369 s of driving
-FTP75_REPEAT_S = 505.0     # NOTES.md: FTP75 repeats the first 505 s
+UDDS_DURATION_S = 1369.0   # docs/readings.md: UDDS is 1369 s of driving
+FTP75_REPEAT_S = 505.0     # docs/readings.md: FTP75 repeats the first 505 s
 # The longest run the plant takes [s]: a driver's day at the wheel, 10 h (EU Regulation
 # 561/2006, art. 6: daily driving time at most 9 h, twice a week 10 h). Its traces at 80 Hz
 # are some 1.2 GB; a cycle or repeat beyond it is refused before anything is allocated.

@@ -96,6 +96,16 @@ class Hub:
         """Frames dropped for them."""
         return self.channel.dropped
 
+    @property
+    def waits(self) -> int:
+        """Frames a sender waited to queue for a slow reader."""
+        return self.channel.waits
+
+    @property
+    def waited_s(self) -> float:
+        """How long the senders waited, in all [s]."""
+        return self.channel.waited_s
+
     def _on_stall(self, port: HubPort) -> None:
         peers = [client._ws.socket for client in list(self.server.clients) if client.bus is port]
         try:
@@ -148,5 +158,6 @@ def run_hub(port: int, log: Path | None) -> int:
     finally:
         hub.close()
         print(f"hub stopped ({hub.stalled} stalled clients, {hub.dropped} frames dropped for "
-              f"them)", file=sys.stderr, flush=True)
+              f"them; slow readers held the senders back {hub.waits} times, "
+              f"{hub.waited_s:.1f} s)", file=sys.stderr, flush=True)
     return 0

@@ -40,6 +40,8 @@ class Channel:
         self.lock = threading.Lock()
         self.stalled = 0                # ports that stopped reading
         self.dropped = 0                # frames dropped for them
+        self.waits = 0                  # frames a sender waited to queue (a slow reader)
+        self.waited_s = 0.0             # how long, in all [s]
 
 
 _channels: dict[str, Channel] = {}
@@ -99,13 +101,21 @@ class HubPort(can.BusABC):
 
     def _put(self, frame: can.Message) -> None:
         try:
-            if self.lossy:
-                self.queue.put_nowait(frame)
-            else:
-                self.queue.put(frame, timeout=self.stall_s)
+            self.queue.put_nowait(frame)
             return
         except queue.Full:
             pass
+        if not self.lossy:
+            start = time.monotonic()
+            try:
+                self.queue.put(frame, timeout=self.stall_s)
+                return
+            except queue.Full:
+                pass
+            finally:
+                with self._channel.lock:
+                    self._channel.waits += 1
+                    self._channel.waited_s += time.monotonic() - start
         with self._channel.lock:
             self._channel.dropped += 1
             stalls, self.lossy = not self.lossy, True

@@ -72,7 +72,7 @@ class SensorSet:
     def __init__(self, specs: dict[str, SensorSpec], sample_rate: float, seed: int):
         self.specs = specs
         self.names = list(specs)
-        # Band-Limited White Noise: sigma = sqrt(power / sample period)  (NOTES.md)
+        # Band-Limited White Noise: sigma = sqrt(power / sample period)  (docs/readings.md)
         self._sig_a = np.array([math.sqrt(s.additive_power * sample_rate) for s in specs.values()])
         self._sig_p = np.array([math.sqrt(s.proportional_power * sample_rate)
                                 for s in specs.values()])

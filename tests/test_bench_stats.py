@@ -7,7 +7,7 @@ from math import comb
 
 import pytest
 
-from bench.evaluate import system_table
+from bench.summary import system_table
 from bench.stats import upper_bound
 
 

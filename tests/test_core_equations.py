@@ -6,6 +6,7 @@ Validity exactly."""
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 
@@ -14,6 +15,7 @@ from hypothesis import HealthCheck, assume, example, given, settings, target, st
 
 from ecu_diag import equations, truck_model
 from ecu_diag.calibration import load_calibration
+from ecu_diag.core.binding import REAL_EQUATIONS
 from ecu_diag.driveline import Driveline, ResidualFilter, Validity
 from ecu_diag.isolation import candidates
 from ecu_diag.systems import road
@@ -537,3 +539,63 @@ def test_solve2_equals_the_pythons(cores, numeric):
         assert core.solve2([0.0] * 3, [0.0] * 2) is None
         assert core.solve2([1.0, 0.0, 0.0], [1.0, 1.0]) is None
 
+
+
+# -- the edges: zero, negative, infinite and NaN inputs --------------------------------------
+
+EDGES = (0.0, -2.5, 2.5, math.inf, -math.inf, math.nan)
+NORMAL = 1.5            # the other inputs' value while one or two are at an edge
+
+
+def _edge_inputs(n: int):
+    """Every input at every edge with the others at NORMAL, and every pair of inputs at
+    every pair of edges."""
+    for i in range(n):
+        for x in EDGES:
+            yield tuple(x if k == i else NORMAL for k in range(n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            for x in EDGES:
+                for y in EDGES:
+                    yield tuple(x if k == i else y if k == j else NORMAL for k in range(n))
+
+
+def _same(c: float, p: float, numeric: str) -> bool:
+    """The same value; NaN for NaN; in float within its rounding."""
+    if math.isnan(p) or math.isnan(c) or math.isinf(p) or math.isinf(c):
+        return (math.isnan(c) and math.isnan(p)) or c == p
+    return c == p if numeric == "double" else abs(c - p) <= 1e-6 * max(abs(p), 1.0)
+
+
+def _shared_equations(core):
+    """(name, C function, Python function, number of real inputs) of every equation both
+    cores have; those of the Driveline take the calibration's, and the roots both signs."""
+    eq, dl = core.equations, core.driveline()
+    out = [(n, getattr(eq, n), getattr(equations, n), k) for n, k in REAL_EQUATIONS.items()]
+    for n, k in (("engine_torque", 2), ("fuel_rate", 2), ("wheel_torque_a", 2),
+                 ("wheel_torque_b", 7), ("road_torque", 2), ("road_inertia", 3)):
+        out.append((n, functools.partial(getattr(eq, n), dl),
+                    functools.partial(getattr(equations, n), PY_DL), k))
+    for sign in (1, -1):
+        for n in ("root_discriminant", "em_current_root"):
+            out.append((f"{n} {sign:+d}", lambda *a, f=getattr(eq, n), s=sign: f(*a, s),
+                        lambda *a, f=getattr(equations, n), s=sign: f(*a, s), 2))
+    return out
+
+
+@NUMERIC
+def test_every_shared_equation_agrees_at_zero_negative_infinite_and_nan_inputs(cores, numeric):
+    """Python and C take the same guards: where one divides by zero, takes a root of a
+    negative number or meets inf or NaN, the other gives the same, and neither raises."""
+    differ = []
+    for name, c_fn, py_fn, n in _shared_equations(cores[numeric]):
+        for args in _edge_inputs(n):
+            c = c_fn(*args)
+            try:
+                p = py_fn(*args)
+            except (ArithmeticError, ValueError) as exc:
+                differ.append(f"{name}{args}: C {c!r}, Python raises {exc!r}")
+                continue
+            if not _same(c, p, numeric):
+                differ.append(f"{name}{args}: C {c!r}, Python {p!r}")
+    assert not differ, f"{len(differ)} differ:\n" + "\n".join(differ[:40])

@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bench.evaluate import summarize
+from bench.summary import summarize
 from bench.loop import _publisher, _Recorder, _seen, batch_trace, run_batch, run_cores
 from bench.plan import SYSTEM_FAULTS
 from bench.runner import job_calibration

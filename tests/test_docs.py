@@ -145,3 +145,29 @@ def test_no_file_speaks_of_issue_numbers_or_sessions():
             if HISTORY.search(line):
                 found.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()}")
     assert not found, "\n".join(found)
+
+
+CITED = re.compile(r"(?<![\w/.-])((?:\.\./|/)?[\w/.-]*[\w-]\.(?:md|txt))\b")
+OUTPUTS = ("out/", "/tmp/", "runs/", "report.md", "/report.md", "trace.txt", "ecu.txt")
+# ^ what the commands write, not documents to read
+
+def test_every_document_a_file_cites_is_in_the_repository():
+    """A reader who clones the repository can open every document a file cites, by its
+    path from the root or from the file, or by its name; nothing points outside it."""
+    files = _tracked_text_files()
+    names = {p.name for p in files}
+    missing = []
+    for path in files:
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        for i, line in enumerate(text.splitlines(), 1):
+            for cited in CITED.findall(line):
+                if cited.startswith(OUTPUTS):
+                    continue
+                here = [ROOT / cited.lstrip("/"), path.parent / cited]
+                found = cited in names if "/" not in cited else any(p.exists() for p in here)
+                if cited.startswith("/") or not found:
+                    missing.append(f"{path.relative_to(ROOT)}:{i}: {cited}")
+    assert not missing, "\n".join(missing)

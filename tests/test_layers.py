@@ -57,6 +57,51 @@ def test_no_module_imports_a_higher_part(path):
         assert mod in MAY_IMPORT[part], f"{path.relative_to(ROOT)} imports {mod}"
 
 
+def _module_graph() -> dict[str, set[str]]:
+    """Each of our modules -> the modules of ours it imports, anywhere in it: at the top,
+    in a function (a lazy import) or under TYPE_CHECKING."""
+    files = {}
+    for p in (p for part in OURS for p in (ROOT / part).rglob("*.py")):
+        if "__pycache__" not in p.parts:
+            rel = p.relative_to(ROOT).with_suffix("").parts
+            files[".".join(rel[:-1] if rel[-1] == "__init__" else rel)] = p
+    graph = {}
+    for name, path in files.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        out = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                out |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = package.split(".")[:len(package.split(".")) - node.level + 1]
+                    base = ".".join(up + [base] if base else up)
+                out |= {f"{base}.{a.name}" if f"{base}.{a.name}" in files else base
+                        for a in node.names}
+        graph[name] = {m for m in out if m in files and m != name}
+    return graph
+
+
+def test_no_import_cycles_not_even_lazy_ones():
+    """A cycle hidden by an import inside a function is still a cycle: the modules cannot
+    be read, tested or moved one without the other."""
+    graph, done, path = _module_graph(), set(), []
+
+    def visit(m: str) -> None:
+        if m in path:
+            raise AssertionError("import cycle: " + " -> ".join(path[path.index(m):] + [m]))
+        if m in done:
+            return
+        path.append(m)
+        for n in sorted(graph[m]):
+            visit(n)
+        path.pop()
+        done.add(m)
+    for m in sorted(graph):
+        visit(m)
+
+
 _PROBE = textwrap.dedent("""
     import atexit, json, sys
     out = sys.argv.pop(1)

@@ -419,6 +419,7 @@ def test_a_stalled_client_costs_its_queue_and_a_slow_one_loses_nothing(monkeypat
         hub.close()
         server.join(5.0)
     assert got == list(range(n))                        # every frame, in order
+    assert hub.waits > 1 and hub.waited_s > 0.5         # the slow one held the sender back too
     assert hub.stalled == 1 and queued == 64            # the stalled one holds its queue only
     assert hub.dropped > n - 64 - 10000                 # the rest is dropped for it, counted
     assert sent_only[0].queue.qsize() == 0              # a sender's filter keeps frames off it

@@ -46,7 +46,7 @@ def test_a_consistent_acceleration_gives_no_residual_with_or_without_the_input_f
 def test_the_input_filter_cuts_the_speed_sensor_noise_in_the_residual():
     rng = np.random.default_rng(0)
     n = 40000
-    w = 100.0 + 2.0 * rng.standard_normal(n)   # sigma 2 rad/s: power 0.05 at 80 Hz (NOTES.md)
+    w = 100.0 + 2.0 * rng.standard_normal(n)   # sigma 2 rad/s: power 0.05 at 80 Hz (docs/readings.md)
     b = np.zeros(n)
     spec = _run_filter(0.0, w, b)[800:].std()
     filtered = _run_filter(0.5, w, b)[800:].std()

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import pytest
 
-from bench.evaluate import summarize
+from bench.summary import summarize
 from bench.loop import run_loop, run_shared
 from bench.scenarios import SYSTEM_NOISE
 from plant_sim.scenario import build

@@ -3,11 +3,12 @@ T/J against its threshold with its validity shaded, the candidates by fault name
 DTCs of DM1 (and, on request, the memory by UDS 0x19), the bus's health; with a log,
 play, pause, seek and speed.
 
-Every UPDATE_MS the session takes the rows that are new in the shared ViewState and
-streams them into its one source, which rolls over at POINTS: the page's memory stays
-flat. The newest
-frame timestamp shown goes to the browser too, where the page measures frame to screen
-(window.viewLatency, ms, after the next paint)."""
+At most every UPDATE_MS, and only once the browser has painted the last update, the
+session streams the newest row of the shared ViewState into its one source, which rolls
+over at POINTS (the page's memory stays flat), and sets the texts. After each paint the
+page sends back the newest frame timestamp it shows, and measures frame to screen
+(window.viewLatency and window.viewLatencyOldest, ms). The texts are one Div and the
+plots another root: a change of the texts is laid out without the plots."""
 
 from __future__ import annotations
 
@@ -17,25 +18,33 @@ import threading
 import time
 
 from bokeh.layouts import column, row
-from bokeh.models import (Button, ColumnDataSource, CustomJS, Div, Select, Slider, Span)
+from bokeh.models import Button, ColumnDataSource, CustomJS, Div, LinearAxis, Range1d, Select, Slider, Span
 from bokeh.plotting import figure
 
 from bench.view.state import PLANT_SIGNALS, PLANT_SILENT_S, SERIES, ViewState
 
 UPDATE_MS = 100         # a session's update period [ms]
 POINTS = 600            # rows the page keeps: 60 s at 10 rows a second
-STEP_POINTS = 1         # new rows a page takes per update (the newest): 10 a second
 SPEEDS = ["0.5", "1", "2", "5", "10", "20", "50"]
 NAN = float("nan")
 SERIES_COLUMNS = ("t", "ts", *SERIES)
 COLUMNS = (*SERIES_COLUMNS, *(f"{c}{k}" for k in range(1, 9) for c in ("base", "band")))
+SHOWN_S = 2.0           # an update the page has not said it painted holds the next this long [s]
+# After the next paint: the update's newest frame timestamp back to the server (``shown``),
+# and frame to screen [ms] for the newest frame and for the oldest the update brought
+# (just after the previous update's newest), kept in window.viewLatency{,Oldest}.
 LATENCY_JS = """
-const ts = Number(cb_obj.text);
+const stamps = cb_obj.data.ts;
+const ts = stamps[stamps.length - 1];
+const before = stamps.length > 1 ? stamps[stamps.length - 2] : ts;
 requestAnimationFrame(() => {
-    window.viewLatency = window.viewLatency || [];
-    window.viewLatency.push(Date.now() - ts * 1000);
-    if (window.viewLatency.length > 100000) window.viewLatency.shift();
-    window.viewShownStamp = ts;
+    const now = Date.now();
+    for (const [name, t] of [["viewLatency", ts], ["viewLatencyOldest", before]]) {
+        const xs = window[name] = window[name] || [];
+        xs.push(now - t * 1000);
+        if (xs.length > 100000) xs.shift();
+    }
+    shown.text = String(ts);
 });
 """
 
@@ -47,6 +56,7 @@ def _table(rows: list[list[str]], head: list[str]) -> str:
 
 
 STYLE = ("<style>table.view{border-collapse:collapse;font:13px sans-serif}"
+         ".boxes{display:flex;flex-wrap:wrap;gap:8px 24px;align-items:flex-start}"
          "table.view td,table.view th{border:1px solid #bbb;padding:2px 6px}"
          ".alarm{color:#c00;font-weight:bold}.ok{color:#080}</style>")
 
@@ -56,25 +66,25 @@ class Page:
         self.doc, self.state, self.player, self.tester = doc, state, player, tester
         self.seen = 0
         self.source = ColumnDataSource({c: [] for c in COLUMNS})
+        self.shown = Div(text="", visible=False)   # the newest frame timestamp painted
+        self.shown.on_change("text", self._shown)
+        self.source.js_on_change("streaming", CustomJS(code=LATENCY_JS, args={"shown": self.shown}))
+        self.sent: tuple[float, float] | None = None      # (newest timestamp, wall) unpainted
+        self.last = 0.0                                 # the last update's wall clock [s]
         self.renderers: dict[str, list] = {}      # test k's -> what draws it
         self.system = None
-        self.head = Div(text="", width=1200)
-        self.plant_div = Div(text="", width=420)
-        self.tests_div = Div(text="", width=420)
-        self.candidates_div = Div(text="", width=420)
-        self.dtcs_div = Div(text="", width=620)
-        self.health_div = Div(text="", width=620)
-        self.memory_div = Div(text="", width=1200)
-        self.clock = Div(text="", visible=False)       # the newest frame's timestamp shown
-        self.clock.js_on_change("text", CustomJS(code=LATENCY_JS))
-        speed = self._figure("vehicle speed [km/h]", ["w_w"], height=200)
-        gear = self._figure("gear", ["gear"], height=130, x_range=speed.x_range, step=True)
-        battery = self._figure("battery current [A]", ["I_batt"], height=150, x_range=speed.x_range)
+        self.texts = Div(text="", width=1250)      # the state in words, one Div: one layout
+        self.memory_div = Div(text="", width=1250)
+        speed = self._figure("vehicle speed [km/h] and gear (right axis)", ["w_w"], height=200)
+        speed.extra_y_ranges = {"gear": Range1d(-0.5, 12.5)}
+        speed.add_layout(LinearAxis(y_range_name="gear", axis_label="gear"), "right")
+        speed.step(x="t", y="gear", source=self.source, y_range_name="gear", color=_COLORS[1],
+                   line_width=1.2)
         tj = self._figure("T / J [-] (threshold: 1)", [f"test{k}_T_over_J" for k in range(1, 9)],
                           height=260, x_range=speed.x_range, legend=True)
         tj.add_layout(Span(location=1.0, dimension="width", line_dash="dashed", line_color="black"))
         valid = figure(title="valid (shaded)", height=170, width=800, x_range=speed.x_range,
-                       tools="xpan,xwheel_zoom,reset")
+                       y_range=Range1d(0, 8), tools="xpan,xwheel_zoom,reset")
         for k in range(1, 9):
             self.renderers[k] = self.renderers.get(k, []) + [valid.varea(
                 x="t", y1=f"base{k}", y2=f"band{k}", source=self.source, fill_alpha=0.5,
@@ -93,22 +103,21 @@ class Page:
             self.read = Button(label="read the memory (UDS 0x19)", width=240)
             self.read.on_click(self._read_memory)
             controls.append(self.read)
-        doc.add_root(column(Div(text=STYLE), self.clock, self.head, *controls,
-                            row(column(speed, gear, battery, tj, valid),
-                                column(self.plant_div, self.tests_div, self.candidates_div)),
-                            row(self.dtcs_div, self.health_div), self.memory_div))
+        # roots of their own: a change to one is laid out without the others
+        for root in (self.shown, self.texts, *([column(*controls)] if controls else []),
+                     column(speed, tj, valid), self.memory_div):
+            doc.add_root(root)
         doc.title = "truck-bench view"
         doc.add_periodic_callback(self.update, UPDATE_MS)
         self.update()
 
-    def _figure(self, title, names, height, x_range=None, step=False, legend=False):
+    def _figure(self, title, names, height, x_range=None, legend=False):
         kw = {"x_range": x_range} if x_range is not None else {}
         f = figure(title=title, height=height, width=800, x_axis_label="time [s]",
                    tools="xpan,xwheel_zoom,reset", **kw)
         for i, name in enumerate(names):
-            draw = f.step if step else f.line
             label = {"legend_label": name.split("_")[0].replace("test", "T")} if legend else {}
-            r = draw(x="t", y=name, source=self.source, line_width=1.2,
+            r = f.line(x="t", y=name, source=self.source, line_width=1.2,
                      color=_COLORS[i % len(_COLORS)], **label)
             if name.startswith("test"):
                 self.renderers.setdefault(int(name[4:name.index("_")]), []).append(r)
@@ -119,20 +128,34 @@ class Page:
         return f
 
     # -- updates -------------------------------------------------------------------
+    def _shown(self, attr, old, new) -> None:
+        """The page painted an update: the next goes as soon as UPDATE_MS allows."""
+        if self.sent is not None and new and float(new) == self.sent[0]:
+            wait_ms = UPDATE_MS - 1000 * (time.monotonic() - self.sent[1])
+            self.sent = None
+            self.doc.add_timeout_callback(self.update, max(0.0, wait_ms))
+
     def update(self) -> None:
+        """The newest row and the texts, at most every UPDATE_MS and only once the page
+        has painted the last update: a browser slower than that gets fewer updates, never
+        a queue of them."""
+        now = time.monotonic()
+        if self.sent is not None and now - self.sent[1] < SHOWN_S:
+            return
+        if now - self.last < 0.9 * UPDATE_MS / 1000:
+            return
+        self.last = now
         self.state.flush()
         with self.state.lock:
-            rows = self.state.series.since(self.seen)
+            rows = self.state.series.since(self.seen)[-1:]     # decimated: the newest row
             self.seen = self.state.series.added
-        if len(rows) > STEP_POINTS:                 # decimated, the newest row kept
-            rows = rows[::-(-len(rows) // STEP_POINTS)][:-1] + [rows[-1]]
         if rows:
             data = {c: [r.get(c, NAN) for r in rows] for c in SERIES_COLUMNS}
             for k in range(1, 9):                   # the validity bands, test k in [k-1, k)
                 data[f"base{k}"] = [k - 1.0] * len(rows)
                 data[f"band{k}"] = [k - 1 + 0.8 * r.get(f"test{k}_valid", 0.0) for r in rows]
             self.source.stream(data, rollover=POINTS)
-            self.clock.text = repr(rows[-1]["ts"])
+            self.sent = (rows[-1]["ts"], time.monotonic())
         snap = self.state.snapshot(time.time() if self.player is None else None)
         if snap.system and snap.system != self.system:     # only the system's tests shown
             self.system = snap.system
@@ -142,18 +165,18 @@ class Page:
                     r.visible = k <= n
         self._texts(snap)
         if self.player is not None:
-            self.play.label = "pause" if self.player.playing else "play"
-            self.seek.value = round(self.player.position_s, 1)
+            _set(self.play, "label", "pause" if self.player.playing else "play")
+            _set(self.seek, "value", round(self.player.position_s, 1))
 
     def _texts(self, s) -> None:
         system = f"System {s.system}" if s.system else "no diagnosis system seen yet"
         tick = f"tick {s.tick} ({s.tick * 0.0125:.1f} s)" if s.tick is not None else "no tick yet"
-        self.head.text = (f"<h2>truck-bench view</h2><b>{html.escape(s.bus)}</b> &middot; "
-                          f"{system} &middot; {tick} &middot; "
-                          f"<span data-frames='{s.frames}'>{s.frames}</span> frames")
+        head = (f"<h2>truck-bench view</h2><b>{html.escape(s.bus)}</b> &middot; "
+                f"{system} &middot; {tick} &middot; "
+                f"<span data-frames='{s.frames}'>{s.frames}</span> frames")
         rows = [[html.escape(PLANT_SIGNALS[k][0]), f"<span data-signal='{k}'>{v:.4g}</span>",
                  PLANT_SIGNALS[k][1]] for k, v in s.plant.items()]
-        self.plant_div.text = _table(rows, ["plant", "value", "unit"])
+        plant = _table(rows, ["plant", "value", "unit"])
         names = self.state.test_names.get(s.system, [])
         rows = []
         for k, x in sorted(s.tests.items()):
@@ -162,7 +185,7 @@ class Page:
             rows.append([name, f"<span data-test='{name}' data-tj='{x['T_over_J']:.3f}'>"
                                f"{x['T_over_J']:.3f}</span>",
                          "valid" if x["valid"] else "not valid", alarm])
-        self.tests_div.text = _table(rows, ["test", "T / J", "validity", "alarm"])
+        tests = _table(rows, ["test", "T / J", "validity", "alarm"])
         if s.candidates is None:
             cand = "no candidates frame yet"
         elif not s.candidates:
@@ -170,14 +193,12 @@ class Page:
         else:
             cand = (f"<span data-candidates='{' '.join(s.candidates)}'>"
                     + ", ".join(f"<b>{html.escape(c)}</b>" for c in s.candidates) + "</span>")
-        self.candidates_div.text = f"<h3>candidates</h3>{cand}"
         rows = [[f"<span data-dtc='{d.code}'>{d.code}</span>", html.escape(d.description),
                  str(d.spn), str(d.fmi), str(d.occurrences), "active (in DM1): testFailed"]
                 for d in s.dtcs]
         lamps = ", ".join(f"{k} {'on' if v == 1 else 'off'}" for k, v in s.lamps.items())
-        table = _table(rows, ["DTC", "description", "SPN", "FMI", "occurrences", "status"])
-        self.dtcs_div.text = (f"<h3>DTCs (DM1)</h3>{table}"
-                              f"<div>lamps: {lamps or 'no DM1 yet'}</div>")
+        dtcs = (_table(rows, ["DTC", "description", "SPN", "FMI", "occurrences", "status"])
+                + f"<div>lamps: {lamps or 'no DM1 yet'}</div>")
         h = s.health
         rows = [[k, f"<span data-health='{k}'>{h[k]}</span>"] for k in h]
         silent = ""
@@ -185,11 +206,13 @@ class Page:
             lost = " (the ECU's watchdog sees it silent)" if s.plant_silent_s > PLANT_SILENT_S else ""
             silent = (f"<div data-plant-silent='{s.plant_silent_s:.2f}'>plant frames: last "
                       f"{s.plant_silent_s:.2f} s ago{lost}</div>")
-        table = _table(rows, ["refused frames / timeouts (ECU)", "count"])
-        self.health_div.text = (f"<h3>bus health</h3>{table}{silent}"
-                                f"<div data-bus-load='{s.bus_load:.4f}'>bus load "
-                                f"{100 * s.bus_load:.1f} % of {self.state.bitrate // 1000} "
-                                f"kbit/s</div>")
+        health = (_table(rows, ["refused frames / timeouts (ECU)", "count"]) + silent
+                  + f"<div data-bus-load='{s.bus_load:.4f}'>bus load {100 * s.bus_load:.1f} % "
+                    f"of {self.state.bitrate // 1000} kbit/s</div>")
+        boxes = [plant, tests, f"<h3>candidates</h3>{cand}", f"<h3>DTCs (DM1)</h3>{dtcs}",
+                 f"<h3>bus health</h3>{health}"]
+        _set(self.texts, "text", STYLE + head + "<div class='boxes'>"
+             + "".join(f"<div>{b}</div>" for b in boxes) + "</div>")
 
     # -- controls ------------------------------------------------------------------
     def _toggle(self) -> None:
@@ -213,6 +236,12 @@ class Page:
             self.doc.add_next_tick_callback(
                 lambda: setattr(self.memory_div, "text", f"<pre>{html.escape(text)}</pre>"))
         threading.Thread(target=work, daemon=True).start()
+
+
+def _set(model, name: str, value) -> None:
+    """A property set only when it changes: an unchanged one costs the page nothing."""
+    if getattr(model, name) != value:
+        setattr(model, name, value)
 
 
 _COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",

@@ -95,7 +95,7 @@ class Core:
             "truck_model_em_torque_bound": (real, [real] * 8),
             "truck_model_power_balance_bound": (real, [real] * 6),
             "truck_model_road_bound": (real, [dl] + [real] * 4),
-            **{f"eq_{name}": (real, [real] * n) for name, n in _REAL_EQUATIONS.items()},
+            **{f"eq_{name}": (real, [real] * n) for name, n in REAL_EQUATIONS.items()},
             "eq_root_discriminant": (real, [real, real, i32]),
             "eq_em_current_root": (real, [real, real, i32]),
             "eq_engine_torque": (real, [dl, real, real]),
@@ -225,7 +225,7 @@ class Core:
 
 
 # the functions of src/equations.c of real_t arguments only: their number
-_REAL_EQUATIONS = {"em_current": 4, "em_torque": 5, "em_voltage": 4, "em_speed": 4,
+REAL_EQUATIONS = {"em_current": 4, "em_torque": 5, "em_voltage": 4, "em_speed": 4,
                    "battery_current_of_em": 5, "em_current_of_battery": 3, "battery_voltage": 3,
                    "battery_current_of_voltage": 3, "battery_current": 5, "lowpass": 3,
                    "cusum_step": 3}
@@ -237,7 +237,7 @@ class Equations:
 
     def __init__(self, core: Core):
         lib, self._real = core.lib, core.real
-        for name in _REAL_EQUATIONS:
+        for name in REAL_EQUATIONS:
             setattr(self, name, getattr(lib, f"eq_{name}"))
         self.root_discriminant, self.em_current_root = lib.eq_root_discriminant, lib.eq_em_current_root
         self._lib = lib

@@ -5,7 +5,7 @@ T2  r = T_em_sens - T_em, T_em by (2.3) from U_filt = 1/(0.1 s + 1) U_em_control
     w_em = u_em u_gb(gear) w_gb_sens; valid with a gear selected   (f_em_ki, f_em_R, f_pe)
 T3  r = I_batt - I_batt_sens, I_batt = I_em |U_filt| / U_batt with U_filt = I_em R_em +
     w_em k_a and U_batt = n U_oc(SoC) - n R_i I_batt solved together (the algebraic
-    loop of NOTES.md, solved, not broken); SoC from the bus's SoC_est; valid in gear
+    loop of docs/readings.md, solved, not broken); SoC from the bus's SoC_est; valid in gear
                                                                    (f_em_R, f_batt_sc)
 T4  r = T_em_sens |U_filt| - I_batt_sens U_batt k_i, U_filt = 1/(0.1 s + 1) U_em_sens,
     U_batt = n U_oc(SoC) - n R_i I_batt_sens; not valid when |I_batt_sens| > 290 A

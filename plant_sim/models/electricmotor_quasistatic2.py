@@ -3,7 +3,7 @@ controller (3.1)-(3.4) and the power electronics U_em = k_pe U_em_control.
 
 (3.3) is printed as T R/k_a + k_a/R w, which is not a voltage; the dimensionally
 right form, the inverse of (2.3), is used: U_temp = T_em_req R_c / k_i,c + k_a,c w
-(NOTES.md). The controller has its own calibration (k_a,c, k_i,c, R_em,c), equal to
+(docs/readings.md). The controller has its own calibration (k_a,c, k_i,c, R_em,c), equal to
 the healthy machine: faults change the machine, not the controller's copy.
 """
 

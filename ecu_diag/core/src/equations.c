@@ -61,7 +61,7 @@ real_t eq_battery_current(real_t P, real_t E_oc, real_t R, real_t U_min, real_t 
 {
     real_t I;
     if (E_oc <= U_min) {
-        I = P / U_min;                                   /* (2.4): max{0.1, U_batt} */
+        I = U_min > REAL_C(0.0) ? P / U_min : REAL_C(0.0);  /* (2.4): max{0.1, U_batt} */
     } else {
         const real_t disc = E_oc * E_oc - REAL_C(4.0) * R * P;
         /* no real root: the current of the largest power, E_oc / 2R; else the root near
