@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: firmware-objects demo test bench docs clean core core-check core-selftest firmware
+.PHONY: firmware-objects demo check test bench docs clean core core-check core-selftest firmware
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,11 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/truck-bench loop --system 1 --out out/demo --nvm out/demo/dtc.nvm -- \
 	    scenarios/ftp75_batt_sc.toml --duration 600 --plot out/demo/run.png
+
+# the two tiers of tests (docs/testing.md): check leaves out what drives a whole drive
+# cycle or a closed loop (the marker slow), test runs everything
+check: $(STAMP) core
+	$(BIN)/python -m pytest -q -m "not slow"
 
 test: $(STAMP) core
 	$(BIN)/python -m pytest -q

@@ -4,6 +4,7 @@ never reach the diagnoser (hypothesis, at least 10 000 frames over the examples)
 from __future__ import annotations
 
 import can
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from buslib import DB, new_ecu, plant_frames
@@ -32,6 +33,7 @@ def _msg(arb, data, ext=True):
     return can.Message(arbitration_id=arb, data=data, is_extended_id=ext)
 
 
+@pytest.mark.slow
 @settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(st.data())
@@ -83,6 +85,7 @@ def test_random_and_mutated_frames_never_crash_and_never_reach_the_diagnoser(dat
                     assert v in GENUINE[k], (k, v)
 
 
+@pytest.mark.slow
 def test_the_property_saw_at_least_10000_frames():
     # runs after the property test in this module (pytest keeps file order)
     assert COUNT["frames"] >= 10_000, COUNT

@@ -42,6 +42,7 @@ def run(request):
     return frames, Publisher(DB, result.names, again.sensor_names).frame_arrays(result.data)
 
 
+@pytest.mark.slow
 def test_every_frame_of_a_run_is_packed_bit_for_bit_as_cantools_packs_it(run):
     """By the batch codec, and frame by frame by the Packer."""
     frames, arrays = run
@@ -77,6 +78,7 @@ def test_every_frame_unpacks_to_what_the_checker_decodes(run):
             assert [type(v) for v in got.values()] == [type(v) for v in ref.values()]
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(st.data())
 def test_random_values_pack_as_cantools_packs_them(data):
@@ -123,6 +125,7 @@ def test_a_message_it_cannot_pack_is_refused_by_name():
         Packer(db.messages)
 
 
+@pytest.mark.slow
 def test_systems_sharing_a_run_give_what_each_gives_over_the_virtual_bus():
     """System 1 with its own noise, Systems 2 and 3 with w_gb power 0.05 (spec 4.5), all
     on one plant run, against each system's own run over the bus."""

@@ -27,6 +27,7 @@ def test_crc8_is_sae_j1850_with_its_check_value():
     assert crc8_sae_j1850(b"") == 0x00
 
 
+@pytest.mark.slow
 def test_every_plant_message_a_tick_decodes_to_the_sent_values_within_resolution(frames):
     assert N == 7 and len(frames) == N * (30 * 80 + 1)
     assert [f.arbitration_id for f in frames[:N]] == [m.frame_id for m in messages_from(DB, PLANT)]
@@ -72,6 +73,7 @@ def test_bad_frames_are_counted_by_kind_and_not_used(frames, kind, make):
                               "out_of_range")) == 1
 
 
+@pytest.mark.slow
 def test_repeated_and_skipped_counters_are_refused(frames):
     ecu = new_ecu()
     i = N * 50
@@ -139,6 +141,7 @@ def test_a_message_missing_for_more_than_3_ticks_suspends_its_signals_and_sets_u
     assert 639 in spns and spns[-1] == 0
 
 
+@pytest.mark.slow
 def test_ecu_output_is_the_same_over_a_virtual_bus_as_fed_directly(frames):
     direct = [(f.arbitration_id, bytes(f.data)) for f in feed(new_ecu(), frames)]
     channel = "test-transport"

@@ -74,6 +74,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("system, pattern, replacement, says", CASES, ids=[c[3].split(":")[0] for c in CASES])
 def test_replay_refuses_a_bad_calibration_with_one_line_naming_file_and_key(
         tmp_path, plant_log, system, pattern, replacement, says):
@@ -88,6 +89,7 @@ def test_replay_refuses_a_bad_calibration_with_one_line_naming_file_and_key(
     assert p.stdout == "" and not report.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("system, other, nu, J, spec", [(2, 1, "nu", "J", True),
                                                       (1, 2, "nu_robust", "J_robust", False)])
 def test_tests_without_nu_and_J_load_but_their_system_is_refused_until_calibrated(
@@ -110,6 +112,7 @@ def test_tests_without_nu_and_J_load_but_their_system_is_refused_until_calibrate
     assert _run("replay", str(plant_log), "--system", str(other), "--calibration", str(cal)).returncode == 0
 
 
+@pytest.mark.slow
 def test_evaluate_refuses_a_bad_calibration_before_any_run(tmp_path):
     cal = _edited(tmp_path, _table("system1.tests.T1", "J"), r"\1J = 0")
     report = tmp_path / "r"

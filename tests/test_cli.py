@@ -18,6 +18,7 @@ def plant_sim(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_run_cycle_writes_csv_summary_and_plot(tmp_path):
     out, summ, fig = tmp_path / "run.csv", tmp_path / "s.json", tmp_path / "run.png"
     p = plant_sim("run", "--cycle", "eudc", "--duration", "30", "--seed", "3",
@@ -39,6 +40,7 @@ def test_run_cycle_writes_csv_summary_and_plot(tmp_path):
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_run_scenario_file(tmp_path):
     summ = tmp_path / "s.json"
     p = plant_sim("run", "scenarios/example_hill.toml", "--summary", str(summ), "--quiet")
@@ -48,6 +50,7 @@ def test_run_scenario_file(tmp_path):
     assert s["scenario"] == "example_hill" and s["faults"][0]["name"] == "f_U_em_sens"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, says", [
     (["run", "scenarios/nope.toml"], "no such scenario file"),
     (["run", "--cycle", "wltp"], "unknown cycle 'wltp'"),
@@ -62,6 +65,7 @@ def test_user_errors_give_one_line_and_exit_2(args, says):
     assert len(lines) == 1 and lines[0].startswith("plant-sim: error:") and says in lines[0]
 
 
+@pytest.mark.slow
 def test_bad_scenario_file_error_names_file_and_key(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text('cycle = "ftp75"\n[[faults]]\nname = "f_pe"\nstart_s = 2000\nmagnitude = 0.5\n')
@@ -70,6 +74,7 @@ def test_bad_scenario_file_error_names_file_and_key(tmp_path):
     assert f"{f}: faults[0].start_s" in p.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [["run"], ["run", "scenarios/eudc.toml", "--cycle", "eudc"],
                                   ["run", "--cycle", "eudc", "--duration", "-5"],
                                   ["run", "--cycle", "eudc", "--seed", "x"], ["fly"]])
@@ -78,6 +83,7 @@ def test_bad_command_lines_get_usage_and_exit_2(args):
     assert p.returncode == 2 and "usage: plant-sim" in p.stderr and "Traceback" not in p.stderr
 
 
+@pytest.mark.slow
 def test_signals_lists_names_and_units():
     p = plant_sim("signals")
     assert p.returncode == 0

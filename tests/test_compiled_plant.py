@@ -13,6 +13,8 @@ import pytest
 from plant_sim.scenario import build
 from plant_sim.simulator import Simulator
 
+pytestmark = pytest.mark.slow      # drives whole cycles (make check leaves it out)
+
 # 60 s of FTP75: pulling away, gear changes with clutch slip and lock, a parameter fault
 # and a sensor offset switched on mid-run
 SCENARIO = {"cycle": "ftp75", "seed": 7, "duration_s": 60.0,

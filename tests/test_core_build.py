@@ -113,6 +113,7 @@ def test_a_missing_library_says_to_run_make_core(tmp_path):
         Core("double", directory=tmp_path)
 
 
+@pytest.mark.slow
 def test_both_numeric_types_build_without_a_warning_under_the_strict_flags(tmp_path):
     dry = _make("-n", "core", f"CORE_OUT={tmp_path}")
     for flag in ("-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-DCORE_FLOAT32"):
@@ -128,6 +129,7 @@ def test_a_missing_compiler_is_named_with_its_package(tmp_path):
     assert p.stdout.strip() == "no-such-cc not found: apt-get install gcc", p.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("cppcheck") is None,
                     reason="cppcheck is not installed here (.ci/run installs it)")
 def test_cppcheck_finds_nothing_in_the_core():
@@ -135,6 +137,7 @@ def test_cppcheck_finds_nothing_in_the_core():
     assert p.returncode == 0 and p.stdout.strip() == "" and p.stderr.strip() == "", p.stdout + p.stderr
 
 
+@pytest.mark.slow
 def test_the_c_self_test_passes_for_both_numeric_types(tmp_path):
     p = _make("core-selftest", f"CORE_OUT={tmp_path}")
     assert p.returncode == 0, p.stdout + p.stderr

@@ -31,6 +31,7 @@ def _evaluate(tmp_path, core: str) -> list[dict]:
     return json.loads((out / "report.json").read_text())
 
 
+@pytest.mark.slow
 def test_evaluate_on_the_c_core_gives_the_pythons_rows(tmp_path):
     python = _evaluate(tmp_path, "python")
     # what the run is for: System 1 isolates the fault in 50 s, the others keep it a candidate
@@ -44,6 +45,7 @@ def test_evaluate_on_the_c_core_gives_the_pythons_rows(tmp_path):
         assert {r["job"] for r in rows}.isdisjoint({r["job"] for r in python})   # rows not shared
 
 
+@pytest.mark.slow
 def test_another_calibration_gets_libraries_built_with_its_numbers():
     cal = load_calibration()
     nominal = {**cal, "system2": {**cal["system2"], "robust": False}}
@@ -80,6 +82,7 @@ def _built():
     make("core")
 
 
+@pytest.mark.slow
 def test_the_equivalence_tool_compares_the_three_cores_tick_for_tick(tmp_path):
     """bench/equivalence.py's comparison on a 60 s f_pe run: the double build is the
     Python bit for bit, the float build takes the same decisions."""

@@ -302,6 +302,7 @@ ACTIONS = (["keep"] * 8 + ["flip", "dlc", "unknown", "standard", "remote", "ecu"
                            "garbage", "range", "drop", "swap", "gap", "restart"])
 
 
+@pytest.mark.slow
 @NUMERIC
 @settings(max_examples=60, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

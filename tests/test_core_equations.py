@@ -160,6 +160,7 @@ def test_isolation_equals_the_pythons(cores, numeric):
 
 # -- CUSUM ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @NUMERIC
 def test_cusum_step_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -174,6 +175,7 @@ def test_cusum_step_equals_the_pythons(cores, numeric):
 
 # -- truck_model ----------------------------------------------------------------------------
 
+@pytest.mark.slow
 @NUMERIC
 def test_interp_equals_the_pythons_in_the_calibrations_table(cores, numeric):
     core = cores[numeric]
@@ -186,6 +188,7 @@ def test_interp_equals_the_pythons_in_the_calibrations_table(cores, numeric):
     _run(check, "interp", numeric, reals(numeric, -0.5, 1.5))
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_interp_equals_the_pythons_in_any_increasing_table(cores, numeric):
     core = cores[numeric]
@@ -205,6 +208,7 @@ def test_interp_equals_the_pythons_in_any_increasing_table(cores, numeric):
          st.lists(reals(numeric, -1e3, 1e3), min_size=1, max_size=16))
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_battery_current_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -221,6 +225,7 @@ def test_battery_current_equals_the_pythons(cores, numeric):
          examples=[(97737.2421875, 380.8563232421875, 0.3710241913795471, 0.0625, 600.0)])
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_battery_current_bound_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -240,6 +245,7 @@ def test_battery_current_bound_equals_the_pythons(cores, numeric):
                     0.4662396013736725, 0.11081460863351822, 0.07319753617048264)])
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_em_torque_bound_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -253,6 +259,7 @@ def test_em_torque_bound_equals_the_pythons(cores, numeric):
          reals(numeric, 0.25, 4), reals(numeric, 0.25, 4), reals(numeric, 2**-7, 1), d, d, d)
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_power_balance_bound_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -289,6 +296,7 @@ SIMPLE = {
 }
 
 
+@pytest.mark.slow
 @NUMERIC
 @pytest.mark.parametrize("name", SIMPLE)
 def test_the_em_and_battery_equations_equal_the_pythons(cores, numeric, name):
@@ -301,6 +309,7 @@ def test_the_em_and_battery_equations_equal_the_pythons(cores, numeric, name):
     _run(check, name, numeric, *(reals(numeric, lo, hi) for lo, hi in ranges))
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_the_roots_of_4_8_equal_the_pythons(cores, numeric):
     eq = cores[numeric].equations
@@ -325,6 +334,7 @@ PY_DL = Driveline(MODEL)
 RATIOS = st.sampled_from([0.0, *MODEL["ratios"]])
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_wheel_torque_a_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -336,6 +346,7 @@ def test_wheel_torque_a_equals_the_pythons(cores, numeric):
     _run(check, "a", numeric, RATIOS, reals(numeric, 2e4, 6e4))
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_engine_torque_and_fuel_rate_equal_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -354,6 +365,7 @@ def test_engine_torque_and_fuel_rate_equal_the_pythons(cores, numeric):
     _run(check_fuel, "fuel_rate", numeric, fuel, w_ice)
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_wheel_torque_b_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -373,6 +385,7 @@ def test_wheel_torque_b_equals_the_pythons(cores, numeric):
          reals(numeric, -1000, 3000), reals(numeric, -1600, 1600), reals(numeric, 0, 130000))
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_road_bound_equals_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -388,6 +401,7 @@ def test_road_bound_equals_the_pythons(cores, numeric):
     _run(check, "road_bound", numeric, reals(numeric, 2e4, 6e4), d, d, d)
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_residual_filter_equals_the_pythons_tick_by_tick(cores, numeric):
     core = cores[numeric]
@@ -425,6 +439,7 @@ def test_residual_filter_of_the_calibration_is_the_pythons(cores):
         assert (rf.alpha, rf.e, rf.g) == (py.alpha, py.e, py.g)
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_validity_equals_the_pythons_exactly(cores, numeric):
     core = cores[numeric]
@@ -455,6 +470,7 @@ def test_validity_counter_saturates_without_overflow(cores, numeric):
 
 # -- the road on board: (4.2) with the road measured, and the learning's solve2 ---------------
 
+@pytest.mark.slow
 @NUMERIC
 def test_road_torque_and_inertia_equal_the_pythons(cores, numeric):
     core = cores[numeric]
@@ -497,6 +513,7 @@ def _condition(S: list[float]) -> float:
     return float(w.max() / w.min()) if w.min() > 0.0 else math.inf
 
 
+@pytest.mark.slow
 @NUMERIC
 def test_solve2_equals_the_pythons(cores, numeric):
     """solve2 on normal equations summed as the learning sums them, singular ones (a

@@ -26,6 +26,8 @@ from ecu_diag.replay import read_log
 from truckbus.codec import Checker
 from truckbus.dbc import PLANT, load_database, messages_from
 
+pytestmark = pytest.mark.slow      # drives whole cycles (make check leaves it out)
+
 ROOT = Path(__file__).parent.parent
 FIRMWARE = ROOT / "out" / "firmware"
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic",

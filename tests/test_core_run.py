@@ -195,6 +195,7 @@ def damaged() -> np.ndarray:
     return np.concatenate([junk[:20], body[:at], junk[20:], body[at:]])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["c", "c-float"])
 @pytest.mark.parametrize("system", [1, 2, 3])
 def test_batch_path_equals_the_per_tick_path_on_bad_frames_and_gaps(damaged, system, core):
@@ -211,6 +212,7 @@ def test_batch_path_equals_the_per_tick_path_on_bad_frames_and_gaps(damaged, sys
 
 # -- the event memory from the reports ------------------------------------------------
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(st.data())
 def test_replayed_reports_give_the_memory_of_reporting_every_tick(data):
@@ -255,6 +257,7 @@ def test_replayed_reports_give_the_memory_of_reporting_every_tick(data):
            [(d.fdc, d.failing_since) for d in every.dem.dtcs.values()]
 
 
+@pytest.mark.slow
 def test_a_nominal_job_runs_on_a_library_of_its_own_calibration():
     """job_calibration's nominal diagnosis reaches the C: its J are the spec's tests'."""
     from bench.plan import Job

@@ -56,10 +56,12 @@ def libraries(tmp_path_factory) -> dict[str, tuple[dict, Path]]:
     return build_libraries(1, tmp_path_factory.mktemp("nominal"))
 
 
+@pytest.mark.slow
 def test_the_generated_tests_read_what_the_python_tests_read(libraries):
     same_tests(1, libraries)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("calibration", ["robust", "nominal"])
 @pytest.mark.parametrize("run", RUNS.names)
 def test_the_double_build_gives_the_pythons_outputs_and_state(libraries, calibration, run):
@@ -76,6 +78,7 @@ def test_the_double_build_gives_the_pythons_outputs_and_state(libraries, calibra
         timeouts_invalidate(1, cal, RUNS, outputs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("calibration", ["robust", "nominal"])
 def test_the_float_build_gives_the_same_decisions(libraries, calibration):
     cal, directory = libraries[calibration]

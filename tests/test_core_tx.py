@@ -51,6 +51,7 @@ def _pair(core: Core, system: int, results, candidates: int, alarmed: int, tick:
     return ecu, c_system.packers()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("numeric", ["double", "float"])
 @settings(max_examples=150, deadline=None)
 @given(system=st.sampled_from([1, 2, 3]), results=st.lists(RESULT, min_size=8, max_size=8),

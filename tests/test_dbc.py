@@ -25,6 +25,7 @@ def plant_signals() -> dict:
     return {s.name: s for m in messages_from(DB, PLANT) for s in m.signals}
 
 
+@pytest.mark.slow
 def test_dbc_loads_strictly_and_dumps_cleanly():
     p = subprocess.run([sys.executable, "-m", "cantools", "dump", str(DEFAULT_DBC)],
                        capture_output=True, text=True, timeout=60)
@@ -121,6 +122,7 @@ def test_bus_load_is_at_most_40_percent_at_250_kbit_with_worst_case_stuffing():
     assert bus_load(DB, 500_000) == pytest.approx(bus_load(DB, 250_000) / 2)
 
 
+@pytest.mark.slow
 def test_the_diagnostic_traffic_keeps_the_load_at_most_40_percent_at_250_kbit():
     """DM1 with all 10 DTCs by BAM (a TP.CM and 6 TP.DT a second for its 42 bytes, in
     place of one frame) and a tester's request and response every 200 ms; at its worst,
@@ -136,6 +138,7 @@ def test_the_diagnostic_traffic_keeps_the_load_at_most_40_percent_at_250_kbit():
     assert p.returncode == 2 and "--dtcs: must be a finite number >= 0" in p.stderr
 
 
+@pytest.mark.slow
 def test_busload_command_prints_both_bitrates():
     p = subprocess.run([sys.executable, "-m", "plant_sim", "busload"], capture_output=True,
                        text=True, timeout=60)
@@ -143,6 +146,7 @@ def test_busload_command_prints_both_bitrates():
     assert "bus load at 250 kbit/s: 38.9%" in p.stdout and "500 kbit/s" in p.stdout
 
 
+@pytest.mark.slow
 def test_a_malformed_dbc_is_refused_with_its_name(tmp_path):
     from truckbus.dbc import DbcError
     bad = tmp_path / "bad.dbc"

@@ -25,6 +25,7 @@ def _copy_docs(tmp_path: Path) -> Path:
     return tmp_path
 
 
+@pytest.mark.slow
 def test_committed_docs_are_what_the_generator_gives(capsys):
     assert main(["docs", "--check", "--root", str(ROOT)]) == 0, capsys.readouterr().out
 
@@ -134,6 +135,7 @@ def _tracked_text_files() -> list[Path]:
     return sorted(p for p in files if p.is_file() and b"\0" not in p.read_bytes()[:8192])
 
 
+@pytest.mark.slow
 def test_no_file_speaks_of_issue_numbers_or_sessions():
     found = []
     for path in _tracked_text_files():
@@ -151,6 +153,7 @@ CITED = re.compile(r"(?<![\w/.-])((?:\.\./|/)?[\w/.-]*[\w-]\.(?:md|txt))\b")
 OUTPUTS = ("out/", "/tmp/", "runs/", "report.md", "/report.md", "trace.txt", "ecu.txt")
 # ^ what the commands write, not documents to read
 
+@pytest.mark.slow
 def test_every_document_a_file_cites_is_in_the_repository():
     """A reader who clones the repository can open every document a file cites, by its
     path from the root or from the file, or by its name; nothing points outside it."""

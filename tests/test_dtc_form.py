@@ -7,6 +7,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from buslib import DB, feed, plant_frames
 from ecu_diag.calibration import load_calibration
 from ecu_diag.ecu import Ecu
@@ -21,6 +23,7 @@ def test_the_iso_15031_6_form():
     assert diag.dtc_code(0x062F00) == "P062F-00"
 
 
+@pytest.mark.slow
 def test_the_ecus_summary_writes_a_dtc_as_the_tester_does(tmp_path):
     run = {"cycle": "ftp75", "seed": 3, "duration_s": 40.0,
            "faults": [{"name": "f_em_R", "start_s": 15.0, "magnitude": 2.0}]}

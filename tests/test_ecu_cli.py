@@ -13,6 +13,7 @@ def _run(module: str, *args: str) -> subprocess.CompletedProcess:
                           timeout=60)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module, args, says", [
     ("ecu_diag", ["run", "--system", "1", "-i", "remote", "-c", "ws://127.0.0.1:1/"],
      "cannot open CAN interface remote channel ws://127.0.0.1:1/"),
@@ -65,6 +66,7 @@ def test_calibrate_writes_gear_tables_and_prints_their_range(tmp_path, monkeypat
     assert t4.index("J_robust = ") < t4.index("# Diagnosis system 2")
 
 
+@pytest.mark.slow
 def test_evaluate_with_a_missing_calibration_file_says_so_before_any_run(tmp_path):
     p = _run("ecu_diag", "evaluate", "--systems", "1", "--scenarios", "scenarios/paper/fault_free.toml",
              "--seeds", "1", "--report", str(tmp_path / "r"), "--calibration", "/no/such.toml")

@@ -116,6 +116,7 @@ def test_small_steps_follow_the_analytic_step_response(eng):
     assert at(out, 1.0) == pytest.approx(0.14028, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_about_two_crank_revolutions_to_stationarity(eng):
     # spec 2.10.4: "about two crank shafts ... to reach stationarity". After one revolution
     # 14 % of the step is still to come (above); after two, theta = 4 pi: exp(-5.54177) =

@@ -37,6 +37,7 @@ def test_the_wide_envelope_ranges():
     assert narrow.absolute == {} and narrow.sensor_bias == {}
 
 
+@pytest.mark.slow
 def test_draws_across_the_wide_envelope_stay_within_it():
     env = load_envelope(DEFAULT)
     masses, grades, lengths = [], [], []
@@ -62,6 +63,7 @@ def test_draws_across_the_wide_envelope_stay_within_it():
     assert sc.parameters()["chassis"]["m_init"] == raw["vehicle"]["chassis"]["m_init"]
 
 
+@pytest.mark.slow
 def test_the_narrow_envelope_draws_what_the_committed_robustness_results_ran():
     """Every envelope row of docs/results/robustness.json (plans/robustness.toml) holds the
     draw it ran: the narrow envelope draws it again, number for number."""

@@ -58,6 +58,7 @@ def local(tmp_path_factory):
     return tmp, rows, failures
 
 
+@pytest.mark.slow
 def test_one_plant_run_serves_every_system(local):
     """Systems 1 and 2-3 differ only in the w_gb sensor's noise, which the plant never
     reads: one plant run a scenario and seed."""
@@ -102,6 +103,7 @@ def test_studies_with_the_same_draw_name_run_the_same_draws_and_fault_times(tmp_
     assert {j.id for j in jobs["a_env"]}.isdisjoint(j.id for j in jobs["b_env"])
 
 
+@pytest.mark.slow
 def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_report(tmp_path):
     # runs long enough (300 s, a few seconds of work a job) that the kill after two rows
     # leaves work to resume
@@ -134,6 +136,7 @@ def test_an_interrupted_evaluation_resumes_from_its_rows_and_ends_with_the_same_
     assert _rows(report) == rows
 
 
+@pytest.mark.slow
 def test_the_same_rows_on_a_dask_cluster_that_loses_a_worker(local, tmp_path):
     distributed = pytest.importorskip("distributed")
     tmp, rows, _ = local
@@ -175,6 +178,7 @@ def _flaky(job, calibration):
     return run_job(job, calibration)
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_reported_and_run_again_next_time(local, tmp_path, monkeypatch):
     import bench.runner
     tmp, rows, _ = local
@@ -196,6 +200,7 @@ def test_calibration_seeds_are_refused_for_evaluation(tmp_path):
         evaluate(load_plan(plan), tmp_path / "report")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text, where", [
     ("[[study]]\nname = 'a'\nsystems = [4]\nscenarios = ['sc']\nseeds = {first = 1, count = 1}\n",
      "study 'a'.systems"),
@@ -230,6 +235,7 @@ def test_a_bad_plan_gets_one_line_naming_the_key(tmp_path, text, where):
     assert err.count("\n") == 1 and where in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_restart_with_a_bad_plan_keeps_the_rows(local, tmp_path):
     tmp, _, _ = local
     report = tmp / "report"
@@ -242,6 +248,7 @@ def test_restart_with_a_bad_plan_keeps_the_rows(local, tmp_path):
     assert sorted(p.name for p in (report / "rows").glob("*.json")) == before
 
 
+@pytest.mark.slow
 def test_report_rebuilds_the_report_from_the_rows(local):
     tmp, rows, _ = local
     report = tmp / "report"

@@ -102,6 +102,7 @@ ALL_FAULTS = sorted({*PARAMETER_FAULTS,
                      *(s.fault for s in SPECS.values() if s.fault)})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", ALL_FAULTS)
 def test_soc_stays_in_the_bms_window_under_every_fault(fault):
     """The BMS's contactor keeps SoC in [SoC_min, SoC_max] (within one sub-step's charge)

@@ -59,6 +59,7 @@ def test_a_cdf_says_never_with_a_count(drawn, tmp_path):
     assert "f_b: never (3 of 3 runs)" in iso.texts[0].get_text()
 
 
+@pytest.mark.slow
 def test_the_plants_plot_shows_the_battery_and_the_fault(monkeypatch, tmp_path):
     from conftest import run
     from plant_sim import plot

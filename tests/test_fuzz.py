@@ -59,6 +59,7 @@ def test_seeded_requests_straight_into_the_server_get_what_iso_14229_allows(uds_
     assert all(r["by_service"][f"0x{sid:02X}"].get("positive") for sid in fuzz.SERVICES)
 
 
+@pytest.mark.slow
 def test_seeded_requests_as_iso_tp_frames_get_what_iso_14229_and_15765_allow(uds_ecu):
     findings = fuzz.Findings()
     r = fuzz.fuzz_uds_isotp(1200, 12, findings, uds_ecu)
@@ -129,6 +130,7 @@ def test_any_iso_tp_frames_are_taken_or_ignored_never_raise(isotp, frames, plan,
 
 # -- plant frames -----------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_seeded_frames_never_contaminate_a_tick_on_the_c_and_python_cores(plant):
     findings = fuzz.Findings()
     r = fuzz.fuzz_frames(25_000, 13, findings, python_frames=5000, ticks=plant)
@@ -144,6 +146,7 @@ def frame_source(plant):
     return fuzz.FrameSource(plant, random.Random(0))
 
 
+@pytest.mark.slow
 @settings(HYPOTHESIS, max_examples=80)
 @given(st.data())
 def test_any_mutation_of_the_plant_frames_never_contaminates_a_tick(frame_source, data):

@@ -136,6 +136,7 @@ def plant_log(tmp_path_factory):
     return log
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("system", [1, 2, 3])
 def test_ecu_replay_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path, plant_log, system):
     loaded = _loaded_by(tmp_path, "replay", str(plant_log), "--system", str(system))
@@ -143,6 +144,7 @@ def test_ecu_replay_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path, 
     assert not loaded & set(NOT_AT_RUN_TIME)
 
 
+@pytest.mark.slow
 def test_ecu_run_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path):
     loaded = _loaded_by(tmp_path, "run", "--system", "3", "-i", "virtual", "-c", "layers",
                         stop_after_s=3.0)
@@ -150,12 +152,14 @@ def test_ecu_run_loads_neither_plant_nor_bench_nor_their_libraries(tmp_path):
     assert not loaded & set(NOT_AT_RUN_TIME)
 
 
+@pytest.mark.slow
 def test_off_board_commands_still_answer_under_ecu_diag():
     p = subprocess.run([sys.executable, "-m", "ecu_diag", "calibrate", "--help"], capture_output=True,
                        text=True, timeout=60, cwd=ROOT)
     assert p.returncode == 0 and "usage: ecu-diag calibrate" in p.stdout and "--shipped" in p.stdout
 
 
+@pytest.mark.slow
 def test_the_live_view_is_off_board():
     """bench.view is the bench's: no module of the on-board packages, nor of the plant or
     the bus contract, imports it, at module level or inside a function."""

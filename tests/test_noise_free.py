@@ -53,7 +53,8 @@ from ecu_diag.systems import create
 from plant_sim.scenario import build
 from plant_sim.sensors import load_sensor_specs
 
-pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
+pytestmark = [pytest.mark.filterwarnings("ignore::RuntimeWarning"),
+              pytest.mark.slow]      # drives whole cycles (make check leaves it out)
 
 CAL = load_calibration()
 RATIOS = [0.0] + CAL["model"]["ratios"]          # u by gear index (0: no gear)

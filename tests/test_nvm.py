@@ -83,6 +83,7 @@ def _ecu(path) -> Ecu:
     return Ecu(DB, CAL, 1, nvm=Nvm(path))
 
 
+@pytest.mark.slow
 def test_a_confirmed_dtc_survives_into_the_next_run(tmp_path):
     path = tmp_path / "dtc.nvm"
     first = _ecu(path)
@@ -101,6 +102,7 @@ def test_a_confirmed_dtc_survives_into_the_next_run(tmp_path):
     assert "nvm_integrity" not in dtcs
 
 
+@pytest.mark.slow
 def test_both_copies_bad_start_empty_with_the_integrity_dtc(tmp_path):
     path = tmp_path / "dtc.nvm"
     feed(_ecu(path), plant_frames(FAULT_RUN))
@@ -120,6 +122,7 @@ def test_both_copies_bad_start_empty_with_the_integrity_dtc(tmp_path):
     assert status & CONFIRMED and not status & TEST_FAILED
 
 
+@pytest.mark.slow
 def test_a_failing_write_keeps_the_memory_and_says_why(tmp_path):
     path = tmp_path / "dtc.nvm"
     ecu = _ecu(path)
@@ -131,6 +134,7 @@ def test_a_failing_write_keeps_the_memory_and_says_why(tmp_path):
     assert [d["name"] for d in r["dtcs"]] == ["f_em_R"]
 
 
+@pytest.mark.slow
 def test_deeply_nested_content_with_a_valid_crc_is_an_invalid_copy(tmp_path):
     """A crafted block (nested 100 000 deep, its CRC right) is refused as content: the other
     copy is read; with both such, the memory starts empty. Before: RecursionError."""
@@ -148,6 +152,7 @@ def test_deeply_nested_content_with_a_valid_crc_is_an_invalid_copy(tmp_path):
     assert not ecu.nvm_report["integrity_failed"]
 
 
+@pytest.mark.slow
 def test_a_valid_crc_over_another_schema_falls_back_to_the_other_copy(tmp_path):
     """Content that is JSON but no event memory makes that copy invalid, not the memory
     empty, as long as the other copy holds one. Before: the memory started empty."""
@@ -159,6 +164,7 @@ def test_a_valid_crc_over_another_schema_falls_back_to_the_other_copy(tmp_path):
     assert [d["name"] for d in ecu.report()["dtcs"]] == ["f_em_R"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["directory", "unreadable"])
 def test_a_copy_that_cannot_be_read_refuses_the_start_and_is_not_overwritten(tmp_path, how):
     """An I/O error is not corrupt content: NvmError naming the copy, nothing written.
@@ -180,6 +186,7 @@ def test_a_copy_that_cannot_be_read_refuses_the_start_and_is_not_overwritten(tmp
     assert path.read_bytes() == before
 
 
+@pytest.mark.slow
 def test_a_hard_reset_writes_only_when_the_memory_changed(tmp_path):
     """20 hard resets without a new event: the first settles the cycle, the rest find both
     copies holding the memory and write nothing. Before: 19 identical rewrites in 20."""

@@ -36,6 +36,7 @@ def test_realtime_without_a_bus_or_log_is_refused(tmp_path):
     assert not summary.exists()
 
 
+@pytest.mark.slow
 def test_cycle_faster_than_the_top_speed_is_refused_naming_line_and_top_speed(tmp_path):
     f = tmp_path / "fast.csv"
     f.write_text("time_s,speed_kmh\n0,0\n10,80\n20,1e9\n30,0\n")
@@ -77,6 +78,7 @@ def _strict_json(text: str):
     return json.loads(text, parse_constant=refuse)
 
 
+@pytest.mark.slow
 def test_run_without_distance_prints_fuel_not_applicable_and_writes_null(tmp_path):
     summary = tmp_path / "s.json"
     p = plant_sim("run", "--cycle", "ftp75", "--duration", "5", "--summary", str(summary))
@@ -105,6 +107,7 @@ def test_a_malformed_or_huge_cycle_csv_is_one_line_before_anything_is_allocated(
     assert says in line and str(f) in line
 
 
+@pytest.mark.slow
 def test_a_repeat_beyond_the_longest_run_and_deep_toml_are_one_line(tmp_path):
     """Before: MemoryError for repeat = 1000000, RecursionError for 5000 nested arrays."""
     many = tmp_path / "many.toml"

@@ -41,6 +41,7 @@ def accelerated(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_ecu_diagnoses_every_tick_over_the_hub_and_sets_the_faults_dtc(accelerated):
     r = json.loads((accelerated / "ecu.json").read_text())
     assert r["ticks"] == 60 * 80 + 1 and r["first_tick"] == 0
@@ -50,6 +51,7 @@ def test_ecu_diagnoses_every_tick_over_the_hub_and_sets_the_faults_dtc(accelerat
     assert dtc["name"] == "f_pe" and 30.0 < dtc["events"][0]["time_s"] < 35.0
 
 
+@pytest.mark.slow
 def test_hub_log_has_every_frame_in_order_and_replay_regenerates_the_ecu_frames(accelerated):
     lines = (accelerated / "hub.log").read_text().splitlines()
     plant_lines = (accelerated / "plant.log").read_text().splitlines()
@@ -69,6 +71,7 @@ def test_hub_log_has_every_frame_in_order_and_replay_regenerates_the_ecu_frames(
         {k: v for k, v in replayed.items() if k not in RUN_FIELDS | {"replay"}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["c", "c-float"])
 def test_replay_on_the_c_core_sends_the_frames_the_python_ecu_sent(accelerated, core):
     """Frames in, frames out: the C core (double and float32) regenerates every frame the
@@ -87,6 +90,7 @@ def test_replay_on_the_c_core_sends_the_frames_the_python_ecu_sent(accelerated, 
         {k: v for k, v in replayed.items() if k not in RUN_FIELDS | {"replay", "core"}}
 
 
+@pytest.mark.slow
 def test_hub_log_decodes_with_cantools(accelerated):
     head = "\n".join((accelerated / "hub.log").read_text().splitlines()[:12]) + "\n"
     p = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DEFAULT_DBC)],
@@ -94,6 +98,7 @@ def test_hub_log_decodes_with_cantools(accelerated):
     assert p.returncode == 0 and "PLANT_SPEED_A(" in p.stdout and "w_ice:" in p.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tool", ["log2asc", "log2long"])
 def test_hub_log_converts_with_can_utils(accelerated, tool):
     if shutil.which(tool) is None:
@@ -118,6 +123,7 @@ def _plant_sending(loop, within_s: float = 30.0) -> None:
     pytest.fail(f"no plant frame in the hub log after {within_s:g} s")
 
 
+@pytest.mark.slow
 def test_killed_plant_raises_u0100_within_100_ms_and_the_ecu_keeps_running(tmp_path):
     with ClosedLoop(tmp_path, system=1) as loop:
         loop.start_hub()
@@ -167,6 +173,7 @@ def test_killed_plant_raises_u0100_within_100_ms_and_the_ecu_keeps_running(tmp_p
     assert report["dtcs"] == r["dtcs"]                  # the replay's memory saw the silence
 
 
+@pytest.mark.slow
 def test_restarted_ecu_resumes_on_the_next_tick(tmp_path):
     with ClosedLoop(tmp_path, system=1) as loop:
         loop.start_hub()
@@ -196,6 +203,7 @@ def _stored(nvm) -> dict:
     return stored
 
 
+@pytest.mark.slow
 def test_an_ecu_killed_by_sigkill_keeps_its_confirmed_dtc_in_the_nvm(tmp_path):
     """kill -9 in the middle of a fault run, once the DTC is confirmed: the ECU restarted
     on the same file begins a new cycle with it (and counts the fault's next occurrence)."""
@@ -229,6 +237,7 @@ def test_an_ecu_killed_by_sigkill_keeps_its_confirmed_dtc_in_the_nvm(tmp_path):
     assert not _stored(nvm)["f_pe"]["status"] & TEST_FAILED           # not a stored bit
 
 
+@pytest.mark.slow
 def test_closed_loop_stops_every_process_when_the_plant_fails(tmp_path):
     p = subprocess.run([sys.executable, "-m", "bench.closed_loop", "--out", str(tmp_path),
                         "--", "--cycle", "nonexistent"], capture_output=True, text=True,
@@ -238,6 +247,7 @@ def test_closed_loop_stops_every_process_when_the_plant_fails(tmp_path):
     assert left.stdout.strip() == ""
 
 
+@pytest.mark.slow
 def test_plant_realtime_counts_deadline_misses(tmp_path):
     s = tmp_path / "s.json"
     p = subprocess.run([sys.executable, "-m", "plant_sim", "run", "--cycle", "eudc",
@@ -250,6 +260,7 @@ def test_plant_realtime_counts_deadline_misses(tmp_path):
     assert "deadline_misses_over_5ms" in summary and summary["frames_sent"] == n * 161
 
 
+@pytest.mark.slow
 def test_plant_log_replays_without_ecu_frames_to_compare(tmp_path):
     log = tmp_path / "p.log"
     subprocess.run([sys.executable, "-m", "plant_sim", "run", "--cycle", "eudc", "--duration",
@@ -259,6 +270,7 @@ def test_plant_log_replays_without_ecu_frames_to_compare(tmp_path):
     assert p.returncode == 0 and "nothing to compare" in p.stdout and "401 ticks" in p.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("content, says", [
     ("(0.0) can0 0CFF1003\n", ":1: not a candump -L line"),
     ("(0.0) can0 0CFF1003#ABC\n", "odd number of hex digits"),
@@ -283,6 +295,7 @@ def _tester(url: str, *args: str) -> str:
     return p.stdout
 
 
+@pytest.mark.slow
 def test_the_tester_reads_and_clears_the_memory_of_an_ecu_in_its_own_process(tmp_path):
     """ecu-diag tester (udsoncan over can-isotp, through the hub) against ecu-diag run
     started on an NVM file that holds a confirmed DTC with its freeze frames."""
@@ -378,6 +391,7 @@ def _stalled_client(port: int):
     return sock
 
 
+@pytest.mark.slow
 def test_a_stalled_client_costs_its_queue_and_a_slow_one_loses_nothing(monkeypatch, capsys):
     """Before: every client's queue in the hub was unbounded; a client that never read
     grew the hub from 174 MB to 391 MB over an accelerated FTP75."""
@@ -427,6 +441,7 @@ def test_a_stalled_client_costs_its_queue_and_a_slow_one_loses_nothing(monkeypat
     assert "127.0.0.1:" in line and "stalled, 64 frames queued" in line
 
 
+@pytest.mark.slow
 def test_the_hubs_death_is_one_line_and_the_report_and_summary_are_written(tmp_path):
     """kill -9 of the hub mid-run. Before: the ECU and the plant exited 2 with [Errno 107]
     and a traceback, and wrote no --report and no --summary."""
@@ -458,6 +473,7 @@ def test_the_hubs_death_is_one_line_and_the_report_and_summary_are_written(tmp_p
     assert report["bus_lost"] and report["ticks"] > 0
 
 
+@pytest.mark.slow
 def test_the_hubs_log_is_on_the_disk_within_a_second_while_it_runs(tmp_path):
     """Before: buffered until the hub stopped, so a replay of it during a run said
     DIFFERENT."""
@@ -473,6 +489,7 @@ def test_the_hubs_log_is_on_the_disk_within_a_second_while_it_runs(tmp_path):
     assert len(lines) == 20 and " can0 100#01" in lines[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", [".asc", ".blf", ".csv", ".trc"])
 def test_replay_reads_every_log_format_python_can_writes(tmp_path, kind):
     """Before: only candump -L; .blf ended in a UnicodeDecodeError with exit 1."""

@@ -47,6 +47,7 @@ def learn(system: int, raw: dict):
     return st.road, learned_at
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("system", [2, 3])
 def test_the_learning_finds_the_accelerometer_and_grade_biases(system):
     road, at = learn(system, {"duration_s": 150.0, "sensor_bias": BIAS})
@@ -57,6 +58,7 @@ def test_the_learning_finds_the_accelerometer_and_grade_biases(system):
     assert road.m_level == pytest.approx(40000.0 * (1 + BIAS["m"]), rel=0.005)
 
 
+@pytest.mark.slow
 def test_a_torque_constant_fault_while_learning_goes_to_the_em_scale_not_the_bias():
     """f_em_ki at 0.5 from the first tick: against the same run without it, kappa moves by
     about the fault (measured 0.48) and b_a by less than 0.002 m/s^2 (measured 0.001)."""

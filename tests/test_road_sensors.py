@@ -185,6 +185,7 @@ def test_bad_road_entries_are_refused_in_one_line(raw, message):
     assert "\n" not in str(e.value)
 
 
+@pytest.mark.slow
 def test_the_cli_refuses_a_bias_beyond_the_stated_error(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('cycle = "ftp75"\n[sensor_bias]\na_x = 0.5\n')

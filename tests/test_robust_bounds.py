@@ -83,16 +83,19 @@ def _worst_excess(com, ticks, soc_err, robust: bool, system: int = 1) -> dict[st
     return worst
 
 
+@pytest.mark.slow
 def test_system_1_residuals_stay_within_their_bounds_at_the_corners(corner):
     worst = _worst_excess(*corner, robust=True)
     assert all(w <= 0.0 for w in worst.values()), worst
 
 
+@pytest.mark.slow
 def test_without_the_bounds_the_same_plant_breaks_the_tolerances(corner):
     worst = _worst_excess(*corner, robust=False)
     assert {name for name, w in worst.items() if w > 0.0} == {"T2", "T3", "T4"}, worst
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("system, tests", [(2, ("T2", "T5")), (3, ("T2",))])
 def test_the_algebraic_bounds_of_systems_2_and_3_hold_at_the_corners(corner, system, tests):
     worst = _worst_excess(*corner, robust=True, system=system)
@@ -102,6 +105,7 @@ def test_the_algebraic_bounds_of_systems_2_and_3_hold_at_the_corners(corner, sys
 DYNAMIC = {2: ("T3", "T4"), 3: ("T3", "T4", "T5", "T6", "T7")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("system", sorted(DYNAMIC))
 def test_the_dynamic_tests_absorb_grades_mass_and_rolling_resistance(road_corner, system):
     robust = _worst_excess(*road_corner, robust=True, system=system)

@@ -31,6 +31,7 @@ def test_the_ecus_schedule_is_the_dbcs_one_cyclic_frame_a_tick():
     assert sum(len(due) for due in phases) == 4 * 10 + 10 + 3
 
 
+@pytest.mark.slow
 def test_a_run_sends_each_message_on_its_ticks_and_the_on_change_ones_when_they_change():
     ecu = new_ecu(1)
     sent = collections.defaultdict(list)            # message: the ticks it went on

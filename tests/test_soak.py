@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from ecu_diag.nvm import Nvm
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -16,6 +18,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import soak_nvm  # noqa: E402
 
 
+@pytest.mark.slow
 def test_kills_at_random_moments_and_in_nvm_writes_lose_nothing(tmp_path):
     out = tmp_path / "soak.json"
     p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "soak_nvm.py"), "--kills", "4",

@@ -154,6 +154,7 @@ def test_system3_msos_that_tell_f_em_ki_from_f_w_gb_sens(analyses):
     assert ["d_SoC"] in order and ["em_ohm"] in order      # I_batt from dSoC_est/dt, speed from the EM
 
 
+@pytest.mark.slow
 def test_structure_command_writes_json_and_figures(tmp_path, capsys):
     out = tmp_path / "s3.json"
     assert main(["structure", "--system", "3", "--json", str(out), "--plot", str(tmp_path / "fig")]) == 0

@@ -40,6 +40,7 @@ def result(spec):
     return road_analysis(spec, load_calibration())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("system, relations, msos", [(1, 39, 125), (2, 39, 139), (3, 37, 46)])
 def test_the_flat_road_with_a_known_mass_gives_what_it_gave(spec, result, system, relations, msos):
     assert spec_for(spec, "known") is spec
@@ -145,6 +146,7 @@ def test_the_committed_road_results_are_what_the_analysis_gives(result):
     assert json.loads((ROOT / ROAD).read_text()) == json.loads(json.dumps(result))
 
 
+@pytest.mark.slow
 def test_structure_road_unknown_runs_as_a_user_runs_it():
     p = subprocess.run([sys.executable, "-m", "ecu_diag.cli", "structure", "--system", "2", "--road",
                         "unknown"], capture_output=True, text=True, cwd=ROOT, timeout=300)

@@ -13,6 +13,8 @@ from bench.loop import run_loop, run_shared
 from bench.scenarios import SYSTEM_NOISE
 from plant_sim.scenario import build
 
+pytestmark = pytest.mark.slow      # drives whole cycles (make check leaves it out)
+
 FAULTS = {"f_em_ki": 0.5, "f_em_R": 0.5, "f_pe": 0.5, "f_batt_sc": 0.5, "f_U_em_sens": 20.0}
 
 

@@ -61,12 +61,14 @@ def _first_alarm_s(tr, test: str) -> float:
     return float(tr.tick[np.flatnonzero(tr.alarm[:, tr.test_names.index(test)])[0]] * tr.dt)
 
 
+@pytest.mark.slow
 def test_system2_power_electronics_fault_alarms_test_1_at_once():
     tr = _trace(2, "f_pe", 0.5)
     assert 40.0 <= _first_alarm_s(tr, "T1") < 41.0
     assert not tr.alarm[tr.tick * tr.dt < 40.0].any()
 
 
+@pytest.mark.slow
 def test_system3_voltage_sensor_fault_alarms_test_1_at_once():
     tr = _trace(3, "f_U_batt_sens_a", 20.0)
     t = tr.tick * tr.dt
@@ -89,6 +91,7 @@ def test_system2_isolates_a_power_electronics_fault_through_its_dynamic_test_3()
     assert isolated[-1] and isolated[np.flatnonzero(isolated)[0]:].all()
 
 
+@pytest.mark.slow
 def test_system2_isolates_a_voltage_sensor_offset_through_test_1_and_its_extra_test_5():
     # T1 alarms at once ({f_pe, f_U_em_sens}); T5, the EM's voltage equation on U_em_sens,
     # sees the +20 V whole in gear, and T1 with T5 leave only f_U_em_sens

@@ -638,6 +638,7 @@ def test_udsoncan_unlocks_writes_clears_and_resets(channel, tmp_path):
         assert refused.value.response.code == 0x7F
 
 
+@pytest.mark.slow
 def test_the_transport_answers_functional_single_frames_and_ignores_the_rest(channel):
     ecu = _ecu()
     side = EcuOnBus(ecu, channel)
@@ -707,6 +708,7 @@ def test_a_locked_server_never_sends_the_all_zero_seed():
 SERVICES = [0x10, 0x3E, 0x11, 0x22, 0x2E, 0x19, 0x14, 0x85, 0x27]
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.tuples(st.sampled_from(SERVICES), st.binary(max_size=10), st.booleans(),
                           st.floats(0.0, 30.0)), min_size=1, max_size=6))
@@ -756,6 +758,7 @@ def test_flow_control_wait_frames_are_honoured():
     assert frames[0].data[0] >> 4 == 1 and len(frames) == 1 + -(-(n - 6) // 7)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stmin", [0x80, 0xF0, 0xFA, 0xFF])
 def test_a_reserved_stmin_is_taken_as_127_ms(stmin):
     """ISO 15765-2: a reserved separation time is the longest one. Before: the response

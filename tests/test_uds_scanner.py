@@ -39,6 +39,8 @@ from scapy.contrib.automotive.uds_scan import (  # noqa: E402
 from scapy.contrib.cansocket_python_can import PythonCANSocket  # noqa: E402
 from scapy.contrib.isotp import ISOTPSoftSocket  # noqa: E402
 
+pytestmark = pytest.mark.slow      # drives whole cycles (make check leaves it out)
+
 DEFAULT, PROGRAMMING, EXTENDED, SAFETY = 0x01, 0x02, 0x03, 0x04
 BOTH = frozenset({DEFAULT, EXTENDED})
 # The ECU's services and the sessions each is served in (docs/uds.md): out of them a service

@@ -214,6 +214,7 @@ def test_a_fault_the_vehicles_model_has_no_parameter_for_is_refused(tmp_path):
         Simulator(sc)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vehicle", ["city_bus_series", "truck_mild1"])
 def test_plot_shows_each_concept(tmp_path, vehicle):
     png = tmp_path / "run.png"
@@ -222,6 +223,7 @@ def test_plot_shows_each_concept(tmp_path, vehicle):
     assert png.stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_an_evaluation_plan_runs_a_scenario_that_names_its_vehicle(tmp_path):
     from bench.plan import expand, simple_study
     from bench.runner import run_job

@@ -21,6 +21,8 @@ from truckbus.bus import close_lost
 from truckbus.dbc import load_database
 from truckbus.packer import Packer
 
+pytestmark = pytest.mark.slow      # drives whole cycles (make check leaves it out)
+
 CHROMIUM = shutil.which("chromium")
 if CHROMIUM is None:
     if os.environ.get("BROWSER_REQUIRED") == "1":
