@@ -80,7 +80,7 @@ class Page:
         speed.add_layout(LinearAxis(y_range_name="gear", axis_label="gear"), "right")
         speed.step(x="t", y="gear", source=self.source, y_range_name="gear", color=_COLORS[1],
                    line_width=1.2)
-        tj = self._figure("T / J [-] (threshold: 1)", [f"test{k}_T_over_J" for k in range(1, 9)],
+        self.tj = tj = self._figure("T / J [-] (threshold: 1)", [f"test{k}_T_over_J" for k in range(1, 9)],
                           height=260, x_range=speed.x_range, legend=True)
         tj.add_layout(Span(location=1.0, dimension="width", line_dash="dashed", line_color="black"))
         valid = figure(title="valid (shaded)", height=170, width=800, x_range=speed.x_range,
@@ -163,6 +163,8 @@ class Page:
             for k, renderers in self.renderers.items():
                 for r in renderers:
                     r.visible = k <= n
+            for item in self.tj.legend.items:      # the legend names only those too
+                item.visible = all(r.visible for r in item.renderers)
         self._texts(snap)
         if self.player is not None:
             _set(self.play, "label", "pause" if self.player.playing else "play")
