@@ -69,8 +69,8 @@ class Page:
         self.shown = Div(text="", visible=False)   # the newest frame timestamp painted
         self.shown.on_change("text", self._shown)
         self.source.js_on_change("streaming", CustomJS(code=LATENCY_JS, args={"shown": self.shown}))
-        self.sent: tuple[float, float] | None = None      # (newest timestamp, wall) unpainted
-        self.last = 0.0                                 # the last update's wall clock [s]
+        self.sent: float | None = None      # the newest frame timestamp sent, not yet painted
+        self.last = 0.0                     # the last update's wall clock [s]
         self.renderers: dict[str, list] = {}      # test k's -> what draws it
         self.system = None
         self.texts = Div(text="", width=1250)      # the state in words, one Div: one layout
@@ -80,9 +80,9 @@ class Page:
         speed.add_layout(LinearAxis(y_range_name="gear", axis_label="gear"), "right")
         speed.step(x="t", y="gear", source=self.source, y_range_name="gear", color=_COLORS[1],
                    line_width=1.2)
-        self.tj = tj = self._figure("T / J [-] (threshold: 1)", [f"test{k}_T_over_J" for k in range(1, 9)],
+        self.tj = self._figure("T / J [-] (threshold: 1)", [f"test{k}_T_over_J" for k in range(1, 9)],
                           height=260, x_range=speed.x_range, legend=True)
-        tj.add_layout(Span(location=1.0, dimension="width", line_dash="dashed", line_color="black"))
+        self.tj.add_layout(Span(location=1.0, dimension="width", line_dash="dashed", line_color="black"))
         valid = figure(title="valid (shaded)", height=170, width=800, x_range=speed.x_range,
                        y_range=Range1d(0, 8), tools="xpan,xwheel_zoom,reset")
         for k in range(1, 9):
@@ -105,7 +105,7 @@ class Page:
             controls.append(self.read)
         # roots of their own: a change to one is laid out without the others
         for root in (self.shown, self.texts, *([column(*controls)] if controls else []),
-                     column(speed, tj, valid), self.memory_div):
+                     column(speed, self.tj, valid), self.memory_div):
             doc.add_root(root)
         doc.title = "truck-bench view"
         doc.add_periodic_callback(self.update, UPDATE_MS)
@@ -130,8 +130,8 @@ class Page:
     # -- updates -------------------------------------------------------------------
     def _shown(self, attr, old, new) -> None:
         """The page painted an update: the next goes as soon as UPDATE_MS allows."""
-        if self.sent is not None and new and float(new) == self.sent[0]:
-            wait_ms = UPDATE_MS - 1000 * (time.monotonic() - self.sent[1])
+        if self.sent is not None and new and float(new) == self.sent:
+            wait_ms = UPDATE_MS - 1000 * (time.monotonic() - self.last)
             self.sent = None
             self.doc.add_timeout_callback(self.update, max(0.0, wait_ms))
 
@@ -140,7 +140,7 @@ class Page:
         has painted the last update: a browser slower than that gets fewer updates, never
         a queue of them."""
         now = time.monotonic()
-        if self.sent is not None and now - self.sent[1] < SHOWN_S:
+        if self.sent is not None and now - self.last < SHOWN_S:
             return
         if now - self.last < 0.9 * UPDATE_MS / 1000:
             return
@@ -155,7 +155,7 @@ class Page:
                 data[f"base{k}"] = [k - 1.0] * len(rows)
                 data[f"band{k}"] = [k - 1 + 0.8 * r.get(f"test{k}_valid", 0.0) for r in rows]
             self.source.stream(data, rollover=POINTS)
-            self.sent = (rows[-1]["ts"], time.monotonic())
+            self.sent = rows[-1]["ts"]
         snap = self.state.snapshot(time.time() if self.player is None else None)
         if snap.system and snap.system != self.system:     # only the system's tests shown
             self.system = snap.system
